@@ -1,0 +1,47 @@
+"""Stateless TensorDict wrappers for the ANN family and for encoders in front of an LSTM."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torch import nn
+
+from ..modules.checks import check_input_shape
+
+
+class FeedForward(TensorDictModuleBase):
+    """``out_key = net(in_key)`` over any batch shape, checking the per-sample input shape.
+
+    Conv layers need one batch dim, so ``[*B, *input_shape]`` is flattened to ``[N, ...]`` and back.
+    """
+
+    def __init__(self, net: nn.Module, input_shape: Sequence[int], in_key: NestedKey, out_key: NestedKey) -> None:
+        super().__init__()
+        self.net = net
+        self.input_shape = torch.Size(input_shape)
+        self.in_key, self.out_key = in_key, out_key
+        self.in_keys, self.out_keys = [in_key], [out_key]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        x = check_input_shape(tensordict, self.in_key, self.input_shape, type(self).__name__)
+        weight = next(self.net.parameters(), None)
+        if weight is not None and x.dtype != weight.dtype:
+            x = x.to(weight.dtype)
+        batch = tensordict.batch_size
+        y = self.net(x.reshape(-1, *self.input_shape))
+        tensordict.set(self.out_key, y.reshape(*batch, *y.shape[1:]))
+        return tensordict
+
+
+def relu_stack(synapses: Sequence[nn.Module], readout: nn.Module | None = None) -> nn.Sequential:
+    """``synapse -> ReLU`` for every synapse, then the read-out (if any)."""
+    layers: list[nn.Module] = []
+    for syn in synapses:
+        layers += [syn, nn.ReLU()]
+    if readout is not None:
+        layers.append(readout)
+    return nn.Sequential(*layers)

@@ -1,0 +1,290 @@
+"""``LIFCore``: a stack of synapses with LIF neurons whose membranes live in the TensorDict.
+
+The module holds parameters only. Membrane potentials (and, with the adaptive leak, the previous
+step's feature) are read from state keys and written to ``("next", key)``, the contract of TorchRL's
+``LSTMModule``: collectors carry them through ``TensorDictPrimer`` + ``InitTracker``, replay buffers
+store them with the transition, and losses recompute from them. Every spiking model family is a
+configuration of this one class (``osfd_torchrl.models.FAMILIES``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torch import nn
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import TensorDictPrimer
+from torchrl.modules import recurrent_mode as _global_recurrent_mode
+
+from ..spiking import check_tau_range, get_surrogate, lif_step, safe_cosine
+from .checks import check_input_shape, missing_state_error
+
+IS_INIT = "is_init"  # TorchRL's value estimators and InitTracker use this literal key
+
+
+class LIFCore(TensorDictModuleBase):
+    """Synaptic layers, each followed by LIF neurons, and an optional non-spiking read-out.
+
+    Per decision: ``c = synapse_l(spikes_{l-1})`` (``x`` for the first layer, direct encoding),
+    then ``lif_step`` with leak ``tau`` (fixed, or ``adaptive_tau(c_t, c_{t-1})``). With
+    ``time_steps > 1`` the input current is repeated and the read-out sees the spike average.
+
+    Args:
+        synapses: one module per LIF layer mapping ``[N, *in]`` to the current ``[N, *F_l]``.
+        readout: module applied to the last layer's spikes (averaged over time steps), or None to
+            output the spikes themselves.
+        input_shape: per-sample shape of ``in_key`` (checked on every call).
+        in_key / out_key: input and output keys.
+        state_prefix: state keys are ``f"{prefix}_v{l}"`` (membrane) and ``f"{prefix}_psi{l}"``
+            (previous feature, adaptive leak only). Use distinct prefixes for actor and critic.
+        threshold: firing threshold ``theta`` (> 0).
+        tau: fixed leak factor in [0, 1] (ignored when ``adaptive``).
+        adaptive / tau_min / tau_max / beta: the adaptive leak of paper eq. 15.
+        tau_per_channel: one adaptive tau per channel (conv) or per neuron (linear) instead of one
+            per sample and layer.
+        time_steps: simulation steps per decision (1 for OSFD, T for a vanilla SNN).
+        carry: keep the residual membrane across decisions (state keys); False resets every
+            decision and makes the core stateless.
+        surrogate: ``"atan"``, ``"sigmoid"`` or a callable spike function.
+        detach_reset: stop the gradient through the soft-reset term.
+        default_recurrent_mode: mode used outside ``torchrl.modules.set_recurrent_mode``.
+
+    Shapes: step mode takes any batch ``[*B]``; sequence mode takes ``[*B, T]`` with time last
+    (a 1-d tensordict is one sequence).
+    """
+
+    def __init__(
+        self,
+        synapses: Sequence[nn.Module],
+        readout: nn.Module | None,
+        input_shape: Sequence[int],
+        *,
+        in_key: NestedKey = "observation",
+        out_key: NestedKey = "action_value",
+        state_prefix: str = "lif",
+        threshold: float = 1.0,
+        tau: float = 0.5,
+        adaptive: bool = False,
+        tau_min: float = 0.1,
+        tau_max: float = 0.9,
+        beta: float = 5.0,
+        tau_per_channel: bool = False,
+        time_steps: int = 1,
+        carry: bool = True,
+        surrogate: str = "atan",
+        detach_reset: bool = False,
+        default_recurrent_mode: bool = False,
+    ) -> None:
+        super().__init__()
+        if len(synapses) == 0:
+            raise ValueError("LIFCore needs at least one synapse (LIF layer)")
+        if not threshold > 0:
+            raise ValueError(f"threshold must be > 0, got {threshold}")
+        if not 0.0 <= tau <= 1.0:
+            raise ValueError(f"tau must lie in [0, 1], got {tau}")
+        check_tau_range(tau_min, tau_max)
+        if int(time_steps) != time_steps or time_steps < 1:
+            raise ValueError(f"time_steps must be a positive integer, got {time_steps}")
+        self.synapses = nn.ModuleList(synapses)
+        self.readout = readout
+        self.input_shape = torch.Size(input_shape)
+        self.threshold = float(threshold)
+        self.tau = float(tau)
+        self.adaptive = bool(adaptive)
+        self.tau_min, self.tau_max, self.beta = float(tau_min), float(tau_max), float(beta)
+        self.tau_per_channel = bool(tau_per_channel)
+        self.time_steps = int(time_steps)
+        self.carry = bool(carry)
+        self.surrogate = get_surrogate(surrogate)
+        self.detach_reset = bool(detach_reset)
+        self._default_recurrent_mode = bool(default_recurrent_mode)
+        self.in_key, self.out_key, self.state_prefix = in_key, out_key, state_prefix
+
+        self.layer_shapes = self._infer_layer_shapes()
+        n = len(self.synapses)
+        self.membrane_keys = [f"{state_prefix}_v{i}" for i in range(n)] if self.carry else []
+        self.feature_keys = [f"{state_prefix}_psi{i}" for i in range(n)] if self.carry and self.adaptive else []
+        self.state_keys = self.membrane_keys + self.feature_keys
+        self._state_shapes = {k: s for k, s in zip(self.membrane_keys, self.layer_shapes)}
+        self._state_shapes.update(zip(self.feature_keys, self.layer_shapes))
+        self.in_keys = [in_key, *self.state_keys] + ([IS_INIT] if self.state_keys else [])
+        self.out_keys = [out_key, *[("next", k) for k in self.state_keys]]
+
+    # ------------------------------------------------------------------ construction helpers
+    def _infer_layer_shapes(self) -> list[torch.Size]:
+        shapes, x = [], torch.zeros(1, *self.input_shape)
+        with torch.no_grad():
+            for i, syn in enumerate(self.synapses):
+                try:
+                    x = syn(x)
+                except RuntimeError as err:
+                    raise ValueError(
+                        f"synapse {i} ({type(syn).__name__}) cannot take input of shape "
+                        f"{tuple(x.shape[1:])}: {err}"
+                    ) from err
+                shapes.append(x.shape[1:])
+        return shapes
+
+    @property
+    def recurrent_mode(self) -> bool:
+        mode = _global_recurrent_mode()
+        return self._default_recurrent_mode if mode is None else bool(mode)
+
+    def make_tensordict_primer(self) -> TensorDictPrimer:
+        """Primer for exactly this core's state keys: zeros at reset, expanded to the env batch."""
+        spec = Composite({k: Unbounded(shape=self._state_shapes[k]) for k in self.state_keys})
+        return TensorDictPrimer(spec, default_value=0.0, expand_specs=True)
+
+    # ------------------------------------------------------------------ the neuron loop
+    def _leak(self, i: int, c: torch.Tensor, psi_prev: torch.Tensor | None, keep: torch.Tensor | None):
+        """Return ``(tau, tau_eff)``: the leak of layer i and the factor applied to ``v_{t-1}``.
+
+        ``keep`` (``[N, 1...]``, 0 where a step-mode episode starts) zeroes both the cosine (so tau
+        takes its reset value) and the carried membrane, without touching the big state tensors.
+        """
+        if not self.adaptive:
+            tau = self.tau
+        elif psi_prev is None:  # fresh start: cos = 0 by definition
+            tau = 0.5 * (self.tau_min + self.tau_max)
+        else:
+            fdims = len(self.layer_shapes[i]) - (1 if self.tau_per_channel else 0)
+            cos = safe_cosine(c, psi_prev, fdims)
+            if keep is not None:
+                cos = cos * keep
+            tau = self.tau_min + (self.tau_max - self.tau_min) * torch.sigmoid(self.beta * cos)
+        return tau, (tau if keep is None else keep * tau)
+
+    def _decide(
+        self,
+        x: torch.Tensor,
+        v: list[torch.Tensor | None],
+        psi: list[torch.Tensor | None],
+        keep: torch.Tensor | None,
+    ) -> tuple[torch.Tensor, list[torch.Tensor], list[torch.Tensor]]:
+        """One decision on a flat batch ``x: [N, *input_shape]``; returns (output, v_next, psi_next)."""
+        c_in = self.synapses[0](x)  # direct encoding: the same input current at every time step
+        acc = None
+        for _ in range(self.time_steps):
+            h = None
+            new_v, new_psi = [], []
+            for i, syn in enumerate(self.synapses):
+                c = c_in if i == 0 else syn(h)
+                k = keep if keep is None else keep.reshape(keep.shape[0], *([1] * (c.dim() - 1)))
+                _, tau_eff = self._leak(i, c, psi[i], k)
+                h, v_next = lif_step(c, v[i], tau_eff, self.threshold, self.surrogate, self.detach_reset)
+                new_v.append(v_next)
+                new_psi.append(c)
+            v, psi, keep = new_v, new_psi, None
+            acc = h if acc is None else acc + h
+        if self.time_steps > 1:
+            acc = acc / self.time_steps
+        out = acc if self.readout is None else self.readout(acc)
+        return out, v, psi
+
+    # ------------------------------------------------------------------ TensorDict plumbing
+    def _read_input(self, td: TensorDictBase) -> torch.Tensor:
+        x = check_input_shape(td, self.in_key, self.input_shape, type(self).__name__)
+        weight = next(self.synapses[0].parameters(), None)
+        if weight is not None and x.dtype != weight.dtype:
+            x = x.to(weight.dtype)
+        return x
+
+    def _read_states(self, td: TensorDictBase) -> tuple[list, list, torch.Tensor]:
+        values = []
+        for k in (*self.state_keys, IS_INIT):
+            val = td.get(k, None)
+            if val is None:
+                raise missing_state_error(type(self).__name__, k, self.state_keys)
+            values.append(val)
+        n = len(self.synapses)
+        v = values[:n]
+        psi = values[n:-1] if self.adaptive else [None] * n
+        return v, psi, values[-1]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        x = self._read_input(tensordict)
+        if not self.state_keys:
+            batch = tensordict.batch_size
+            out, _, _ = self._decide(x.reshape(-1, *self.input_shape), [None] * len(self.synapses),
+                                     [None] * len(self.synapses), None)
+            tensordict.set(self.out_key, out.reshape(*batch, *out.shape[1:]))
+            return tensordict
+        v, psi, is_init = self._read_states(tensordict)
+        if self.recurrent_mode:
+            return self._forward_sequence(tensordict, x, v, psi, is_init)
+        return self._forward_step(tensordict, x, v, psi, is_init)
+
+    def _forward_step(self, td, x, v, psi, is_init) -> TensorDictBase:
+        batch = td.batch_size
+        flat = [s.reshape(-1, *s.shape[len(batch):]) for s in v]
+        flat_psi = [None if p is None else p.reshape(-1, *p.shape[len(batch):]) for p in psi]
+        keep = (~is_init.reshape(-1, 1)).to(flat[0].dtype)
+        out, v_next, psi_next = self._decide(x.reshape(-1, *self.input_shape), flat, flat_psi, keep)
+        td.set(self.out_key, out.reshape(*batch, *out.shape[1:]))
+        self._write_next(td, batch, v_next, psi_next)
+        return td
+
+    def _forward_sequence(self, td, x, v, psi, is_init) -> TensorDictBase:
+        if td.batch_dims == 0:
+            raise ValueError(
+                f"{type(self).__name__} in recurrent mode needs a time dimension (the last batch dim); "
+                "got a tensordict with batch_size=[]"
+            )
+        batch = td.batch_size
+        T = batch[-1]
+        lead = math.prod(batch[:-1])
+
+        def seq(t: torch.Tensor, feat: Sequence[int]) -> torch.Tensor:
+            return t.reshape(lead, T, *feat)
+
+        x = seq(x, self.input_shape)
+        v = [seq(s, s.shape[len(batch):]) for s in v]
+        psi = [None if p is None else seq(p, p.shape[len(batch):]) for p in psi]
+        init = seq(is_init, ()).reshape(lead, T, 1).to(v[0].dtype)
+        carry_v = [s[:, 0] for s in v]
+        carry_psi = [None if p is None else p[:, 0] for p in psi]
+        outs, vs, psis = [], [], []
+        for t in range(T):
+            if t > 0:  # restart from the stored state wherever a trajectory (or slice) starts
+                m = init[:, t]
+                carry_v = [torch.lerp(c, s[:, t], _bcast(m, c)) for c, s in zip(carry_v, v)]
+                if self.adaptive:
+                    carry_psi = [torch.lerp(c, p[:, t], _bcast(m, c)) for c, p in zip(carry_psi, psi)]
+            out, carry_v, new_psi = self._decide(x[:, t], carry_v, carry_psi, None)
+            if self.adaptive:
+                carry_psi = new_psi
+            outs.append(out)
+            vs.append(carry_v)
+            psis.append(new_psi)
+        out = torch.stack(outs, 1)
+        td.set(self.out_key, out.reshape(*batch, *out.shape[2:]))
+        v_next = [torch.stack([step[i] for step in vs], 1) for i in range(len(self.synapses))]
+        psi_next = [torch.stack([step[i] for step in psis], 1) for i in range(len(self.synapses))]
+        self._write_next(td, batch, v_next, psi_next)
+        return td
+
+    def _write_next(self, td, batch, v_next, psi_next) -> None:
+        nxt = td.get("next", None)
+        if nxt is None:
+            td.set("next", td.empty())
+            nxt = td.get("next")
+        for k, val in zip(self.membrane_keys, v_next):
+            nxt.set(k, val.reshape(*batch, *val.shape[-len(self._state_shapes[k]):]))
+        for k, val in zip(self.feature_keys, psi_next):
+            nxt.set(k, val.reshape(*batch, *val.shape[-len(self._state_shapes[k]):]))
+
+    def extra_repr(self) -> str:
+        leak = (f"adaptive tau in [{self.tau_min}, {self.tau_max}], beta={self.beta}" if self.adaptive
+                else f"tau={self.tau}")
+        return (f"layers={len(self.synapses)}, time_steps={self.time_steps}, carry={self.carry}, {leak}, "
+                f"threshold={self.threshold}, state_keys={self.state_keys}")
+
+
+def _bcast(m: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    """Reshape a ``[N, 1]`` mask to broadcast against ``[N, *F]``."""
+    return m.reshape(m.shape[0], *([1] * (like.dim() - 1)))

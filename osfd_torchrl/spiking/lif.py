@@ -1,0 +1,103 @@
+"""The OSFD neuron as pure functions (DESIGN §1). No state, no modules: tensors in, tensors out.
+
+    u_t = tau_t * v_{t-1} + c_t        charge (the input current is not decayed)
+    s_t = H(u_t - theta)               strict: fires only when u_t > theta
+    v_t = u_t - theta * s_t            soft reset (subtract the threshold)
+
+    tau_t = tau_min + (tau_max - tau_min) * sigmoid(beta * cos(psi_t, psi_{t-1}))   (paper eq. 15)
+"""
+
+from __future__ import annotations
+
+import torch
+
+from .surrogate import ATan, SpikeFn, heaviside
+
+_DEFAULT_SURROGATE = ATan()
+_COS_EPS = 1e-12
+
+
+def lif_step(
+    current: torch.Tensor,
+    v: torch.Tensor | None,
+    tau: float | torch.Tensor,
+    threshold: float = 1.0,
+    surrogate: SpikeFn = _DEFAULT_SURROGATE,
+    detach_reset: bool = False,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One LIF simulation step.
+
+    Args:
+        current: synaptic current ``c_t``, shape ``[*B, *F]``.
+        v: residual membrane potential ``v_{t-1}``, same shape (zeros at episode start); None
+            stands for zeros and skips the leak term.
+        tau: leak factor, a float or a tensor broadcastable against ``v`` (per sample ``[*B, 1...]``
+            or per neuron).
+        threshold: firing threshold ``theta``.
+        surrogate: spike function used when a gradient is needed (Heaviside forward).
+        detach_reset: if True the reset term ``theta * s_t`` passes no gradient.
+
+    Returns:
+        ``(spikes, v_next)``, both shaped like ``current``; spikes are 0/1 in ``current.dtype``.
+    """
+    if v is None:
+        u = current
+    elif isinstance(tau, torch.Tensor):
+        u = torch.addcmul(current, tau, v)
+    else:
+        u = current + tau * v
+    if torch.is_grad_enabled() and u.requires_grad:
+        spikes = surrogate(u - threshold)
+        reset = spikes.detach() if detach_reset else spikes
+    else:
+        spikes = reset = heaviside(u - threshold)
+    return spikes, u - threshold * reset
+
+
+def safe_cosine(a: torch.Tensor, b: torch.Tensor, feature_dims: int = 1) -> torch.Tensor:
+    """Cosine similarity over the last ``feature_dims`` dims, kept as size-1 dims for broadcasting.
+
+    Defined as 0 where either vector is zero, with finite values in forward and backward (the
+    norm product is clamped, never square-rooted at 0). ``feature_dims=0`` compares element-wise
+    (then the cosine is the sign agreement of the two values).
+    """
+    dims = tuple(range(-feature_dims, 0))
+    if dims:
+        dot = (a * b).sum(dims, keepdim=True)
+        na = (a * a).sum(dims, keepdim=True)
+        nb = (b * b).sum(dims, keepdim=True)
+    else:
+        dot, na, nb = a * b, a * a, b * b
+    return dot * torch.rsqrt(torch.clamp_min(na * nb, _COS_EPS))
+
+
+def adaptive_tau(
+    psi: torch.Tensor,
+    psi_prev: torch.Tensor,
+    tau_min: float = 0.1,
+    tau_max: float = 0.9,
+    beta: float = 5.0,
+    feature_dims: int = 1,
+) -> torch.Tensor:
+    """Leak factor from the similarity of consecutive features (paper eq. 15).
+
+    Args:
+        psi: the layer's feature at this step (we use its synaptic current), ``[*B, *F]``.
+        psi_prev: the same feature one step earlier; zeros at episode start, where cos is 0 and
+            tau is ``(tau_min + tau_max) / 2``.
+        feature_dims: how many trailing dims one cosine spans (1 for a linear layer's ``[*B, H]``,
+            3 for a conv map ``[*B, C, H, W]``, 2 for one tau per channel).
+
+    Returns:
+        tau with the feature dims kept as size 1, e.g. ``[*B, 1]``; broadcasts against ``psi``.
+    """
+    cos = safe_cosine(psi, psi_prev, feature_dims)
+    return tau_min + (tau_max - tau_min) * torch.sigmoid(beta * cos)
+
+
+def check_tau_range(tau_min: float, tau_max: float) -> None:
+    """Raise ``ValueError`` unless ``0 <= tau_min <= tau_max <= 1``."""
+    if not (0.0 <= tau_min <= 1.0 and 0.0 <= tau_max <= 1.0):
+        raise ValueError(f"tau_min={tau_min} and tau_max={tau_max} must both lie in [0, 1]")
+    if tau_min > tau_max:
+        raise ValueError(f"tau_min={tau_min} must not exceed tau_max={tau_max}")
