@@ -74,10 +74,16 @@ def _collect(policy, frames=300, seed=0):
     return data
 
 
-def _capture(net):
+def _capture(net, grads=None):
     """Record the action values of every call of ``net`` (the loss calls it several times)."""
     calls = []
-    net.register_forward_hook(lambda mod, args, out: calls.append(out["action_value"].detach().clone()))
+
+    def hook(mod, args, out):
+        calls.append(out["action_value"].detach().clone())
+        if grads is not None:
+            grads.append(out["action_value"].requires_grad)
+
+    net.register_forward_hook(hook)
     return calls
 
 
@@ -92,9 +98,13 @@ def test_dqn_replay_of_single_transitions_reproduces_collected_q_values():
     sample = sample.unsqueeze(-1)
     loss = DQNLoss(policy, action_space=GymEnv("CartPole-v1").action_spec, delay_value=True, double_dqn=True)
     loss.make_value_estimator(gamma=0.95)
-    calls = _capture(net)
+    grads = []
+    calls = _capture(net, grads)
     out = loss(sample)
     out["loss"].backward()
+    # the online pass is differentiable; the next-state passes (argmax and target) must not be,
+    # although they start from the state the online pass recomputed
+    assert grads == [True, False, False]
     first = net.synapses[0].weight.grad
     assert torch.isfinite(first).all() and first.abs().sum() > 0
     online, online_next, target_next = calls

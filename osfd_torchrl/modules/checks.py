@@ -35,3 +35,11 @@ def missing_state_error(owner: str, key: str, state_keys: Sequence[str]) -> KeyE
         "or build the env with policy=<the policy> (GymEnv(..., policy=policy)), or use "
         "Collector(..., auto_register_policy_transforms=True)."
     )
+
+
+def bad_state_shape_error(owner: str, key: str, got, expected) -> ValueError:
+    """The error for a state tensor whose per-sample shape does not match the layer."""
+    return ValueError(
+        f"{owner}: state key {key!r} has per-sample shape {tuple(got)}, expected {tuple(expected)}; "
+        "was the primer built for another model (or another state_prefix)?"
+    )

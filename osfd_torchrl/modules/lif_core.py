@@ -21,8 +21,9 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import TensorDictPrimer
 from torchrl.modules import recurrent_mode as _global_recurrent_mode
 
-from ..spiking import check_tau_range, get_surrogate, lif_step, safe_cosine
-from .checks import check_input_shape, missing_state_error
+from ..spiking import check_tau_range, get_surrogate
+from ..spiking.layer import LeakConfig, can_fuse, fused_layer_step, reference_layer_step, surrogate_kind
+from .checks import bad_state_shape_error, check_input_shape, missing_state_error
 
 IS_INIT = "is_init"  # TorchRL's value estimators and InitTracker use this literal key
 
@@ -55,7 +56,8 @@ class LIFCore(TensorDictModuleBase):
         default_recurrent_mode: mode used outside ``torchrl.modules.set_recurrent_mode``.
 
     Shapes: step mode takes any batch ``[*B]``; sequence mode takes ``[*B, T]`` with time last
-    (a 1-d tensordict is one sequence).
+    (a 1-d tensordict is one sequence; replay single transitions as ``sample.unsqueeze(-1)``).
+    In sequence mode ``("next", state)`` is written detached (it is the target pass's input).
     """
 
     def __init__(
@@ -106,6 +108,13 @@ class LIFCore(TensorDictModuleBase):
         self.in_key, self.out_key, self.state_prefix = in_key, out_key, state_prefix
 
         self.layer_shapes = self._infer_layer_shapes()
+        self._leak_cfg = LeakConfig(self.threshold, self.tau, self.adaptive, self.tau_min, self.tau_max,
+                                    self.beta, self.detach_reset)
+        # trailing dims one cosine spans: the whole layer, or each channel / neuron
+        self._feature_dims = [len(s) - (1 if self.tau_per_channel else 0) for s in self.layer_shapes]
+        self._groups = [s.numel() // s[len(s) - d:].numel() for s, d in zip(self.layer_shapes, self._feature_dims)]
+        self._kind = surrogate_kind(self.surrogate)
+        self._param_dtype = next(self.parameters()).dtype
         n = len(self.synapses)
         self.membrane_keys = [f"{state_prefix}_v{i}" for i in range(n)] if self.carry else []
         self.feature_keys = [f"{state_prefix}_psi{i}" for i in range(n)] if self.carry and self.adaptive else []
@@ -130,6 +139,11 @@ class LIFCore(TensorDictModuleBase):
                 shapes.append(x.shape[1:])
         return shapes
 
+    def _apply(self, fn, *args, **kwargs):
+        out = super()._apply(fn, *args, **kwargs)
+        self._param_dtype = next(self.parameters()).dtype  # .double(), .half(), .to(dtype)
+        return out
+
     @property
     def recurrent_mode(self) -> bool:
         mode = _global_recurrent_mode()
@@ -141,45 +155,35 @@ class LIFCore(TensorDictModuleBase):
         return TensorDictPrimer(spec, default_value=0.0, expand_specs=True)
 
     # ------------------------------------------------------------------ the neuron loop
-    def _leak(self, i: int, c: torch.Tensor, psi_prev: torch.Tensor | None, keep: torch.Tensor | None):
-        """Return ``(tau, tau_eff)``: the leak of layer i and the factor applied to ``v_{t-1}``.
-
-        ``keep`` (``[N, 1...]``, 0 where a step-mode episode starts) zeroes both the cosine (so tau
-        takes its reset value) and the carried membrane, without touching the big state tensors.
-        """
-        if not self.adaptive:
-            tau = self.tau
-        elif psi_prev is None:  # fresh start: cos = 0 by definition
-            tau = 0.5 * (self.tau_min + self.tau_max)
-        else:
-            fdims = len(self.layer_shapes[i]) - (1 if self.tau_per_channel else 0)
-            cos = safe_cosine(c, psi_prev, fdims)
-            if keep is not None:
-                cos = cos * keep
-            tau = self.tau_min + (self.tau_max - self.tau_min) * torch.sigmoid(self.beta * cos)
-        return tau, (tau if keep is None else keep * tau)
-
     def _decide(
         self,
         x: torch.Tensor,
         v: list[torch.Tensor | None],
         psi: list[torch.Tensor | None],
-        keep: torch.Tensor | None,
+        init: torch.Tensor | None,
     ) -> tuple[torch.Tensor, list[torch.Tensor], list[torch.Tensor]]:
-        """One decision on a flat batch ``x: [N, *input_shape]``; returns (output, v_next, psi_next)."""
+        """One decision on a flat batch ``x: [N, *input_shape]``; returns (output, v_next, psi_next).
+
+        ``init`` (bool ``[N]``, step mode only) marks samples whose episode starts here.
+        """
+        fused = self._kind is not None and can_fuse(x)
+        cfg, n_layers = self._leak_cfg, len(self.synapses)
         c_in = self.synapses[0](x)  # direct encoding: the same input current at every time step
         acc = None
         for _ in range(self.time_steps):
             h = None
             new_v, new_psi = [], []
-            for i, syn in enumerate(self.synapses):
-                c = c_in if i == 0 else syn(h)
-                k = keep if keep is None else keep.reshape(keep.shape[0], *([1] * (c.dim() - 1)))
-                _, tau_eff = self._leak(i, c, psi[i], k)
-                h, v_next = lif_step(c, v[i], tau_eff, self.threshold, self.surrogate, self.detach_reset)
+            for i in range(n_layers):
+                c = c_in if i == 0 else self.synapses[i](h)
+                p = psi[i] if self.adaptive else None
+                if fused:
+                    h, v_next = fused_layer_step(c, v[i], p, init, self._groups[i], cfg, self._kind,
+                                                 self.surrogate.alpha)
+                else:
+                    h, v_next = reference_layer_step(c, v[i], p, init, cfg, self.surrogate, self._feature_dims[i])
                 new_v.append(v_next)
                 new_psi.append(c)
-            v, psi, keep = new_v, new_psi, None
+            v, psi, init = new_v, new_psi, None
             acc = h if acc is None else acc + h
         if self.time_steps > 1:
             acc = acc / self.time_steps
@@ -188,23 +192,32 @@ class LIFCore(TensorDictModuleBase):
 
     # ------------------------------------------------------------------ TensorDict plumbing
     def _read_input(self, td: TensorDictBase) -> torch.Tensor:
-        x = check_input_shape(td, self.in_key, self.input_shape, type(self).__name__)
-        weight = next(self.synapses[0].parameters(), None)
-        if weight is not None and x.dtype != weight.dtype:
-            x = x.to(weight.dtype)
+        x = _get(td, self.in_key)
+        if x is None or x.shape[td.batch_dims:] != self.input_shape:
+            x = check_input_shape(td, self.in_key, self.input_shape, type(self).__name__)  # raises
+        if x.dtype != self._param_dtype:
+            x = x.to(self._param_dtype)
         return x
 
     def _read_states(self, td: TensorDictBase) -> tuple[list, list, torch.Tensor]:
+        nb = td.batch_dims
         values = []
-        for k in (*self.state_keys, IS_INIT):
-            val = td.get(k, None)
+        for k in self.state_keys:
+            val = td._get_str(k, None)
             if val is None:
                 raise missing_state_error(type(self).__name__, k, self.state_keys)
+            if val.shape[nb:] != self._state_shapes[k]:
+                raise bad_state_shape_error(type(self).__name__, k, val.shape[nb:], self._state_shapes[k])
             values.append(val)
+        is_init = td._get_str(IS_INIT, None)
+        if is_init is None:
+            raise missing_state_error(type(self).__name__, IS_INIT, self.state_keys)
+        if is_init.dtype != torch.bool:
+            is_init = is_init.bool()
         n = len(self.synapses)
         v = values[:n]
-        psi = values[n:-1] if self.adaptive else [None] * n
-        return v, psi, values[-1]
+        psi = values[n:] if self.adaptive else [None] * n
+        return v, psi, is_init
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         x = self._read_input(tensordict)
@@ -212,7 +225,7 @@ class LIFCore(TensorDictModuleBase):
             batch = tensordict.batch_size
             out, _, _ = self._decide(x.reshape(-1, *self.input_shape), [None] * len(self.synapses),
                                      [None] * len(self.synapses), None)
-            tensordict.set(self.out_key, out.reshape(*batch, *out.shape[1:]))
+            _set(tensordict, self.out_key, out.reshape(*batch, *out.shape[1:]))
             return tensordict
         v, psi, is_init = self._read_states(tensordict)
         if self.recurrent_mode:
@@ -221,12 +234,20 @@ class LIFCore(TensorDictModuleBase):
 
     def _forward_step(self, td, x, v, psi, is_init) -> TensorDictBase:
         batch = td.batch_size
-        flat = [s.reshape(-1, *s.shape[len(batch):]) for s in v]
-        flat_psi = [None if p is None else p.reshape(-1, *p.shape[len(batch):]) for p in psi]
-        keep = (~is_init.reshape(-1, 1)).to(flat[0].dtype)
-        out, v_next, psi_next = self._decide(x.reshape(-1, *self.input_shape), flat, flat_psi, keep)
-        td.set(self.out_key, out.reshape(*batch, *out.shape[1:]))
-        self._write_next(td, batch, v_next, psi_next)
+        if len(batch) == 1:  # the common case: no reshapes
+            out, v_next, psi_next = self._decide(x, v, psi, is_init.reshape(batch[0]))
+            _set(td, self.out_key, out)
+        else:
+            nb = len(batch)
+            n = batch.numel()
+            flat = [None if t is None else t.reshape(n, *t.shape[nb:]) for t in v]
+            flat_psi = [None if t is None else t.reshape(n, *t.shape[nb:]) for t in psi]
+            out, v_next, psi_next = self._decide(x.reshape(n, *self.input_shape), flat, flat_psi,
+                                                 is_init.reshape(n))
+            _set(td, self.out_key, out.reshape(*batch, *out.shape[1:]))
+            v_next = [t.reshape(*batch, *t.shape[1:]) for t in v_next]
+            psi_next = [t.reshape(*batch, *t.shape[1:]) for t in psi_next]
+        self._write_next(td, v_next, psi_next)
         return td
 
     def _forward_sequence(self, td, x, v, psi, is_init) -> TensorDictBase:
@@ -262,21 +283,25 @@ class LIFCore(TensorDictModuleBase):
             vs.append(carry_v)
             psis.append(new_psi)
         out = torch.stack(outs, 1)
-        td.set(self.out_key, out.reshape(*batch, *out.shape[2:]))
-        v_next = [torch.stack([step[i] for step in vs], 1) for i in range(len(self.synapses))]
-        psi_next = [torch.stack([step[i] for step in psis], 1) for i in range(len(self.synapses))]
-        self._write_next(td, batch, v_next, psi_next)
+        _set(td, self.out_key, out.reshape(*batch, *out.shape[2:]))
+        n = len(self.synapses)
+        v_next = [torch.stack([step[i] for step in vs], 1) for i in range(n)]
+        psi_next = [torch.stack([step[i] for step in psis], 1) for i in range(n)]
+        # ("next", state) leaves detached: DQNLoss feeds it to the target pass, whose value must stay a
+        # constant (semi-gradient); the carry inside the loop above keeps the graph for BPTT.
+        self._write_next(td, [t.reshape(*batch, *t.shape[2:]).detach() for t in v_next],
+                         [t.reshape(*batch, *t.shape[2:]).detach() for t in psi_next])
         return td
 
-    def _write_next(self, td, batch, v_next, psi_next) -> None:
-        nxt = td.get("next", None)
+    def _write_next(self, td: TensorDictBase, v_next, psi_next) -> None:
+        nxt = td._get_str("next", None)
         if nxt is None:
             td.set("next", td.empty())
-            nxt = td.get("next")
+            nxt = td._get_str("next", None)
         for k, val in zip(self.membrane_keys, v_next):
-            nxt.set(k, val.reshape(*batch, *val.shape[-len(self._state_shapes[k]):]))
+            nxt._set_str(k, val, validated=True, inplace=False)
         for k, val in zip(self.feature_keys, psi_next):
-            nxt.set(k, val.reshape(*batch, *val.shape[-len(self._state_shapes[k]):]))
+            nxt._set_str(k, val, validated=True, inplace=False)
 
     def extra_repr(self) -> str:
         leak = (f"adaptive tau in [{self.tau_min}, {self.tau_max}], beta={self.beta}" if self.adaptive
@@ -288,3 +313,16 @@ class LIFCore(TensorDictModuleBase):
 def _bcast(m: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     """Reshape a ``[N, 1]`` mask to broadcast against ``[N, *F]``."""
     return m.reshape(m.shape[0], *([1] * (like.dim() - 1)))
+
+
+# tensordict's string-key fast paths: the public get/set re-parse and re-validate every key, which
+# costs as much as a LIF layer at batch 1. Shapes are validated above.
+def _get(td: TensorDictBase, key: NestedKey):
+    return td._get_str(key, None) if isinstance(key, str) else td.get(key, None)
+
+
+def _set(td: TensorDictBase, key: NestedKey, value: torch.Tensor) -> None:
+    if isinstance(key, str):
+        td._set_str(key, value, validated=True, inplace=False)
+    else:
+        td.set(key, value)

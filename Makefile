@@ -1,0 +1,43 @@
+# Set-up and everyday commands. The environment lives in .venv unless PYTHON points elsewhere:
+#   make test                       # install what is missing into .venv, run the suite
+#   make train                      # install, then run the default job
+#   make PYTHON=/usr/bin/python3 test   # use an existing interpreter instead of .venv
+#
+# torch is installed first, pinned to the CPU build that lies on this machine's disk: a plain
+# "torch" requirement with no torch present would pull a multi-GB CUDA build. pyproject.toml keeps a
+# normal range (satisfied by 2.13.0, so nothing more is installed) for users elsewhere.
+
+VENV ?= .venv
+PYTHON ?= $(VENV)/bin/python
+TORCH_PIN ?= torch==2.13.0
+STAMP := .installed$(subst /,_,$(PYTHON))
+
+.PHONY: install train test test-all lint bench clean
+
+$(VENV)/bin/python:
+	python3 -m venv $(VENV)
+
+$(STAMP): pyproject.toml | $(PYTHON)
+	$(PYTHON) -c "import torch" 2>/dev/null || $(PYTHON) -m pip install --quiet "$(TORCH_PIN)"
+	$(PYTHON) -m pip install --quiet -e ".[dev]"
+	touch $@
+
+install: $(STAMP)
+
+train: install
+	$(PYTHON) -m osfd_torchrl.demo
+
+test: install
+	$(PYTHON) -m pytest -q
+
+test-all: install
+	$(PYTHON) -m pytest -q -m "slow or not slow"
+
+lint: install
+	$(PYTHON) -m ruff check .
+
+bench: install
+	$(PYTHON) benchmarks/bench_acting.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

@@ -1,0 +1,118 @@
+"""Acting and training latency of every model family against ``ann`` of the same widths.
+
+Single thread, measured in one run, interleaved rounds, median of rounds. Acting = one step-mode
+call under ``torch.no_grad()`` on a tensordict that already holds the state keys (as in a
+collector). Training = forward + backward of a ``[batch, 1]`` replay sample in recurrent mode (the
+single-transition DQN path). Ends with machine-readable lines:
+
+    ratio osfd/ann batch=1 acting: 1.23
+
+Usage: python benchmarks/bench_acting.py [--obs 32] [--hidden 512 512] [--rounds 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import torch
+from tensordict import TensorDict
+from torchrl.modules import set_recurrent_mode
+
+from osfd_torchrl import FAMILIES, make_model
+from osfd_torchrl.modules import LIFCore
+
+LABELS = {"snn": "snn(T=4)"}
+
+
+def make_td(model, batch: tuple[int, ...], obs: int) -> TensorDict:
+    td = TensorDict({"observation": torch.randn(*batch, obs),
+                     "is_init": torch.zeros(*batch, 1, dtype=torch.bool)}, batch)
+    if isinstance(model, LIFCore):
+        for k in model.state_keys:
+            td[k] = torch.rand(*batch, *model._state_shapes[k])
+    elif "lstm_h" in model.in_keys:
+        width = model[1].lstm.hidden_size
+        td["lstm_h"] = torch.zeros(*batch, 1, width)
+        td["lstm_c"] = torch.zeros(*batch, 1, width)
+    return td
+
+
+def timer(fn, iters: int) -> float:
+    start = time.perf_counter()
+    for _ in range(iters):
+        fn()
+    return (time.perf_counter() - start) / iters * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--obs", type=int, default=32)
+    parser.add_argument("--hidden", type=int, nargs="+", default=[512, 512])
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--budget-ms", type=float, default=150.0, help="time per measurement")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+
+    models = {}
+    for fam in FAMILIES:
+        m = make_model(fam, (args.obs,), 4, hidden_sizes=tuple(args.hidden), **({"time_steps": 4} if fam == "snn" else {}))
+        with torch.no_grad():  # lively weights: realistic firing, not an all-silent network
+            for name, p in m.named_parameters():
+                if name.endswith("weight"):
+                    p.mul_(3.0)
+        models[fam] = m
+
+    cases = []
+    for batch in (1, 64):
+        for fam, m in models.items():
+            td = make_td(m, (batch,), args.obs)
+
+            def act(m=m, td=td):
+                with torch.no_grad():
+                    m(td)
+
+            seq_td = make_td(m, (batch, 1), args.obs)
+
+            def train(m=m, td=seq_td):
+                with set_recurrent_mode(True):
+                    out = m(td.clone(False))
+                out["action_value"].sum().backward()
+
+            cases += [(fam, batch, "acting", act), (fam, batch, "training", train)]
+
+    iters = {}
+    for key in cases:  # warm up and size each measurement to the budget
+        fam, batch, mode, fn = key
+        for _ in range(20):
+            fn()
+        once = timer(fn, 20)
+        iters[(fam, batch, mode)] = max(20, int(args.budget_ms * 1e3 / max(once, 1.0)))
+    samples = {(f, b, m): [] for f, b, m, _ in cases}
+    for _ in range(args.rounds):
+        for fam, batch, mode, fn in cases:
+            samples[(fam, batch, mode)].append(timer(fn, iters[(fam, batch, mode)]))
+    med = {k: statistics.median(v) for k, v in samples.items()}
+
+    print(f"obs={args.obs} hidden={args.hidden} threads=1 rounds={args.rounds}  (microseconds per call, median)")
+    print(f"{'family':<12}{'b=1 act':>10}{'b=1 train':>11}{'b=64 act':>10}{'b=64 train':>12}"
+          f"{'  ratios vs ann (b1 act, b1 train, b64 act, b64 train)'}")
+    for fam in FAMILIES:
+        vals = [med[(fam, b, m)] for b in (1, 64) for m in ("acting", "training")]
+        ratios = [v / med[("ann", b, m)] for v, (b, m) in zip(vals, [(1, "acting"), (1, "training"),
+                                                                    (64, "acting"), (64, "training")])]
+        print(f"{LABELS.get(fam, fam):<12}" + "".join(f"{v:>10.1f} " for v in vals)
+              + "  " + "  ".join(f"{r:.2f}x" for r in ratios))
+    print()
+    for fam in FAMILIES:
+        if fam == "ann":
+            continue
+        for b in (1, 64):
+            for mode in ("acting", "training"):
+                print(f"ratio {fam}/ann batch={b} {mode}: {med[(fam, b, mode)] / med[('ann', b, mode)]:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,95 @@
+"""The fused C++ layer step equals the reference composition, forward and backward."""
+
+import pytest
+import torch
+
+from osfd_torchrl.spiking import ATan, Sigmoid
+from osfd_torchrl.spiking import layer as L
+
+CASES = [
+    # name, feature shape, feature_dims, cfg
+    ("fixed", (12,), 1, L.LeakConfig(tau=0.5)),
+    ("adaptive", (12,), 1, L.LeakConfig(adaptive=True)),
+    ("adaptive-detach", (12,), 1, L.LeakConfig(adaptive=True, detach_reset=True, beta=3.0)),
+    ("per-neuron", (12,), 0, L.LeakConfig(adaptive=True)),
+    ("conv-layer", (3, 4, 4), 3, L.LeakConfig(adaptive=True, threshold=0.7)),
+    ("conv-channel", (3, 4, 4), 2, L.LeakConfig(adaptive=True, tau_min=0.2, tau_max=0.6)),
+]
+
+
+def test_the_extension_builds_here():
+    assert L._FUSED and L._extension() is not None
+
+
+def _inputs(shape, with_v=True, with_psi=True, with_keep=True, grad=True):
+    n = 5
+    c = (torch.randn(n, *shape) * 1.5).requires_grad_(grad)
+    v = (torch.randn(n, *shape)).requires_grad_(grad) if with_v else None
+    psi = torch.randn(n, *shape).requires_grad_(grad) if with_psi else None
+    if psi is not None:
+        with torch.no_grad():
+            psi[1].zero_()  # a zero feature: cos = 0, gradients finite
+    init = torch.tensor([False, True, False, False, True]) if with_keep else None
+    return c, v, psi, init
+
+
+def _run(fused, c, v, psi, init, cfg, sur, fdims, monkeypatch):
+    monkeypatch.setattr(L, "_FUSED", fused)
+    assert L.can_fuse(c) == fused
+    return L.layer_step(c, v, psi, init, cfg, sur, fdims)
+
+
+@pytest.mark.parametrize("sur", [ATan(2.0), Sigmoid(4.0)], ids=["atan", "sigmoid"])
+@pytest.mark.parametrize("name, shape, fdims, cfg", CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize("parts", [(True, True, True), (True, True, False), (False, False, True), (True, False, True)],
+                         ids=["all", "no-keep", "fresh", "no-psi"])
+def test_forward_and_backward_match_the_reference(name, shape, fdims, cfg, sur, parts, monkeypatch):
+    torch.manual_seed(3)
+    with_v, with_psi, with_keep = parts
+    c, v, psi, keep = _inputs(shape, with_v, with_psi and cfg.adaptive, with_keep)
+    grads_s, grads_v = torch.randn(5, *shape), torch.randn(5, *shape)
+    results = []
+    for fused in (True, False):
+        leaves = [t for t in (c, v, psi) if t is not None]
+        for t in leaves:
+            t.grad = None
+        s, v_next = _run(fused, c, v, psi, keep, cfg, sur, fdims, monkeypatch)
+        ((s * grads_s).sum() + (v_next * grads_v).sum()).backward()
+        results.append((s.detach(), v_next.detach(), [t.grad.clone() for t in leaves]))
+    (s_f, v_f, g_f), (s_r, v_r, g_r) = results
+    torch.testing.assert_close(s_f, s_r)
+    torch.testing.assert_close(v_f, v_r, atol=1e-5, rtol=1e-5)
+    for a, b in zip(g_f, g_r):
+        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
+
+
+def test_acting_without_grad_matches_the_reference(monkeypatch):
+    c, v, psi, keep = _inputs((64,), grad=False)
+    cfg = L.LeakConfig(adaptive=True)
+    with torch.no_grad():
+        s_f, v_f = _run(True, c, v, psi, keep, cfg, ATan(), 1, monkeypatch)
+        s_r, v_r = _run(False, c, v, psi, keep, cfg, ATan(), 1, monkeypatch)
+    torch.testing.assert_close(s_f, s_r)
+    torch.testing.assert_close(v_f, v_r, atol=1e-5, rtol=1e-5)
+
+
+def test_non_contiguous_inputs_are_read_correctly(monkeypatch):
+    c, v, psi, _ = _inputs((8,), grad=False)
+    big_v = torch.randn(5, 3, 8)
+    big_v[:, 1] = v
+    cfg = L.LeakConfig(adaptive=True)
+    fused = _run(True, c, big_v[:, 1], psi, None, cfg, ATan(), 1, monkeypatch)
+    ref = _run(False, c, v, psi, None, cfg, ATan(), 1, monkeypatch)
+    torch.testing.assert_close(fused[1], ref[1], atol=1e-5, rtol=1e-5)
+
+
+def test_vmap_and_custom_surrogates_use_the_reference(monkeypatch):
+    monkeypatch.setattr(L, "_FUSED", True)
+    c, v, psi, _ = _inputs((8,), grad=False)
+    cfg = L.LeakConfig(adaptive=True)
+    out = torch.vmap(lambda ci, vi, pi: L.layer_step(ci[None], vi[None], pi[None], None, cfg, ATan(), 1)[1])(c, v, psi)
+    ref = L.reference_layer_step(c, v, psi, None, cfg, ATan(), 1)[1]
+    torch.testing.assert_close(out.squeeze(1), ref)
+    assert L.surrogate_kind(lambda x: (x > 0).float()) is None
+    with torch.no_grad():
+        assert not L.can_fuse(torch.zeros(3, dtype=torch.float64))
