@@ -1,6 +1,7 @@
 """Acting and training latency of every model family against ``ann`` of the same widths.
 
-Single thread, measured in one run, interleaved rounds, median of rounds. Acting = one step-mode
+Single thread, measured in one run, interleaved rounds; each figure is the best round (the least
+disturbed one, as ``timeit`` advises: this shared VM adds +-10-20% noise to single rounds). Acting = one step-mode
 call under ``torch.no_grad()`` on a tensordict that already holds the state keys (as in a
 collector). Training = forward + backward of a ``[batch, 1]`` replay sample in recurrent mode (the
 single-transition DQN path). Ends with machine-readable lines:
@@ -13,7 +14,6 @@ Usage: python benchmarks/bench_acting.py [--obs 32] [--hidden 512 512] [--rounds
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import torch
@@ -58,7 +58,8 @@ def main() -> None:
 
     models = {}
     for fam in FAMILIES:
-        m = make_model(fam, (args.obs,), 4, hidden_sizes=tuple(args.hidden), **({"time_steps": 4} if fam == "snn" else {}))
+        opts = {"time_steps": 4} if fam == "snn" else {}
+        m = make_model(fam, (args.obs,), 4, hidden_sizes=tuple(args.hidden), **opts)
         with torch.no_grad():  # lively weights: realistic firing, not an all-silent network
             for name, p in m.named_parameters():
                 if name.endswith("weight"):
@@ -94,9 +95,9 @@ def main() -> None:
     for _ in range(args.rounds):
         for fam, batch, mode, fn in cases:
             samples[(fam, batch, mode)].append(timer(fn, iters[(fam, batch, mode)]))
-    med = {k: statistics.median(v) for k, v in samples.items()}
+    med = {k: min(v) for k, v in samples.items()}
 
-    print(f"obs={args.obs} hidden={args.hidden} threads=1 rounds={args.rounds}  (microseconds per call, median)")
+    print(f"obs={args.obs} hidden={args.hidden} threads=1 rounds={args.rounds}  (microseconds per call, best of rounds)")
     print(f"{'family':<12}{'b=1 act':>10}{'b=1 train':>11}{'b=64 act':>10}{'b=64 train':>12}"
           f"{'  ratios vs ann (b1 act, b1 train, b64 act, b64 train)'}")
     for fam in FAMILIES:

@@ -2,11 +2,11 @@
 
 import pytest
 import torch
+from helpers import OBS, cartpole, lively, q_policy
 from tensordict import TensorDict
 from torchrl.envs import Compose, InitTracker
 from torchrl.modules import set_recurrent_mode
 
-from helpers import OBS, cartpole, lively, q_policy
 from osfd_torchrl import FAMILIES, LIFCore, make_model
 
 
@@ -228,3 +228,15 @@ def test_recurrent_mode_without_a_time_dim_is_an_error():
     core = make_model("osfd", (OBS,), 2, hidden_sizes=(8,))
     with set_recurrent_mode(True), pytest.raises(ValueError, match="time dimension"):
         core(_td(core, ()))
+
+
+def test_every_model_config_builds_its_family():
+    import pathlib
+
+    import yaml
+
+    for path in sorted(pathlib.Path(__file__).parents[1].joinpath("conf", "model").glob("*.yaml")):
+        cfg = yaml.safe_load(path.read_text())
+        model = make_model(cfg["family"], (OBS,), 2, backbone=cfg["backbone"],
+                           hidden_sizes=cfg["hidden_sizes"], **cfg["options"])
+        assert cfg["family"] == path.stem and model is not None

@@ -4,6 +4,7 @@ import functools
 
 import pytest
 import torch
+from helpers import OBS, cartpole, lively, q_policy
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
@@ -12,7 +13,6 @@ from torchrl.modules import OneHotCategorical, ProbabilisticActor, set_recurrent
 from torchrl.objectives import ClipPPOLoss, DQNLoss
 from torchrl.objectives.value import GAE
 
-from helpers import OBS, cartpole, lively, q_policy
 from osfd_torchrl import make_model
 
 STATE = ["lif_v0", "lif_v1", "lif_psi0", "lif_psi1"]
@@ -149,8 +149,9 @@ def test_ppo_on_spiking_actor_and_critic_starts_with_unit_importance_weights():
                                state_prefix="critic"))
     actor = ProbabilisticActor(actor_net, in_keys=["logits"], out_keys=["action"], spec=spec,
                                distribution_class=OneHotCategorical, return_log_prob=True)
-    collector = Collector(ParallelEnv(2, [env_fn, functools.partial(cartpole, 1)]), TensorDictSequential(actor, critic), frames_per_batch=128,
-                          total_frames=128, auto_register_policy_transforms=True)
+    env = ParallelEnv(2, [env_fn, functools.partial(cartpole, 1)])
+    collector = Collector(env, TensorDictSequential(actor, critic), frames_per_batch=128, total_frames=128,
+                          auto_register_policy_transforms=True)
     data = next(iter(collector)).exclude("state_value")
     collector.shutdown()
     assert data.shape == (2, 64) and "critic_v0" in data.keys()

@@ -11,6 +11,8 @@ from tensordict.utils import NestedKey
 from torch import nn
 
 from ..modules.checks import check_input_shape
+from ..modules.td_access import fast_get as _get
+from ..modules.td_access import fast_set as _set
 
 
 class FeedForward(TensorDictModuleBase):
@@ -25,15 +27,25 @@ class FeedForward(TensorDictModuleBase):
         self.input_shape = torch.Size(input_shape)
         self.in_key, self.out_key = in_key, out_key
         self.in_keys, self.out_keys = [in_key], [out_key]
+        self._param_dtype = next(self.net.parameters()).dtype
+
+    def _apply(self, fn, *args, **kwargs):
+        out = super()._apply(fn, *args, **kwargs)
+        self._param_dtype = next(self.net.parameters()).dtype
+        return out
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        x = check_input_shape(tensordict, self.in_key, self.input_shape, type(self).__name__)
-        weight = next(self.net.parameters(), None)
-        if weight is not None and x.dtype != weight.dtype:
-            x = x.to(weight.dtype)
+        x = _get(tensordict, self.in_key)
+        if x is None or x.shape[tensordict.batch_dims:] != self.input_shape:
+            x = check_input_shape(tensordict, self.in_key, self.input_shape, type(self).__name__)  # raises
+        if x.dtype != self._param_dtype:
+            x = x.to(self._param_dtype)
         batch = tensordict.batch_size
-        y = self.net(x.reshape(-1, *self.input_shape))
-        tensordict.set(self.out_key, y.reshape(*batch, *y.shape[1:]))
+        if len(batch) == 1:
+            _set(tensordict, self.out_key, self.net(x))
+        else:
+            y = self.net(x.reshape(-1, *self.input_shape))
+            _set(tensordict, self.out_key, y.reshape(*batch, *y.shape[1:]))
         return tensordict
 
 

@@ -24,6 +24,8 @@ from torchrl.modules import recurrent_mode as _global_recurrent_mode
 from ..spiking import check_tau_range, get_surrogate
 from ..spiking.layer import LeakConfig, can_fuse, fused_layer_step, reference_layer_step, surrogate_kind
 from .checks import bad_state_shape_error, check_input_shape, missing_state_error
+from .td_access import fast_get as _get
+from .td_access import fast_set as _set
 
 IS_INIT = "is_init"  # TorchRL's value estimators and InitTracker use this literal key
 
@@ -115,6 +117,9 @@ class LIFCore(TensorDictModuleBase):
         self._groups = [s.numel() // s[len(s) - d:].numel() for s, d in zip(self.layer_shapes, self._feature_dims)]
         self._kind = surrogate_kind(self.surrogate)
         self._param_dtype = next(self.parameters()).dtype
+        # plain-tuple view of the submodules: nn.Module attribute lookup costs ~0.4 us a time, which
+        # adds up on the batch-1 acting path (parameters still live in self.synapses / self.readout)
+        object.__setattr__(self, "_synapse_tuple", tuple(self.synapses))
         n = len(self.synapses)
         self.membrane_keys = [f"{state_prefix}_v{i}" for i in range(n)] if self.carry else []
         self.feature_keys = [f"{state_prefix}_psi{i}" for i in range(n)] if self.carry and self.adaptive else []
@@ -167,15 +172,15 @@ class LIFCore(TensorDictModuleBase):
         ``init`` (bool ``[N]``, step mode only) marks samples whose episode starts here.
         """
         fused = self._kind is not None and can_fuse(x)
-        cfg, n_layers = self._leak_cfg, len(self.synapses)
-        c_in = self.synapses[0](x)  # direct encoding: the same input current at every time step
+        cfg, synapses, adaptive = self._leak_cfg, self._synapse_tuple, self.adaptive
+        c_in = synapses[0](x)  # direct encoding: the same input current at every time step
         acc = None
         for _ in range(self.time_steps):
             h = None
             new_v, new_psi = [], []
-            for i in range(n_layers):
-                c = c_in if i == 0 else self.synapses[i](h)
-                p = psi[i] if self.adaptive else None
+            for i, syn in enumerate(synapses):
+                c = c_in if i == 0 else syn(h)
+                p = psi[i] if adaptive else None
                 if fused:
                     h, v_next = fused_layer_step(c, v[i], p, init, self._groups[i], cfg, self._kind,
                                                  self.surrogate.alpha)
@@ -266,9 +271,9 @@ class LIFCore(TensorDictModuleBase):
         x = seq(x, self.input_shape)
         v = [seq(s, s.shape[len(batch):]) for s in v]
         psi = [None if p is None else seq(p, p.shape[len(batch):]) for p in psi]
-        init = seq(is_init, ()).reshape(lead, T, 1).to(v[0].dtype)
         carry_v = [s[:, 0] for s in v]
         carry_psi = [None if p is None else p[:, 0] for p in psi]
+        init = seq(is_init, ()).reshape(lead, T, 1).to(v[0].dtype) if T > 1 else None
         outs, vs, psis = [], [], []
         for t in range(T):
             if t > 0:  # restart from the stored state wherever a trajectory (or slice) starts
@@ -282,15 +287,18 @@ class LIFCore(TensorDictModuleBase):
             outs.append(out)
             vs.append(carry_v)
             psis.append(new_psi)
-        out = torch.stack(outs, 1)
-        _set(td, self.out_key, out.reshape(*batch, *out.shape[2:]))
+
+        def over_time(steps: list[torch.Tensor]) -> torch.Tensor:  # [lead, T, ...] -> [*batch, ...]
+            joined = steps[0].unsqueeze(1) if T == 1 else torch.stack(steps, 1)
+            return joined.reshape(*batch, *joined.shape[2:])
+
+        _set(td, self.out_key, over_time(outs))
         n = len(self.synapses)
-        v_next = [torch.stack([step[i] for step in vs], 1) for i in range(n)]
-        psi_next = [torch.stack([step[i] for step in psis], 1) for i in range(n)]
         # ("next", state) leaves detached: DQNLoss feeds it to the target pass, whose value must stay a
         # constant (semi-gradient); the carry inside the loop above keeps the graph for BPTT.
-        self._write_next(td, [t.reshape(*batch, *t.shape[2:]).detach() for t in v_next],
-                         [t.reshape(*batch, *t.shape[2:]).detach() for t in psi_next])
+        v_next = [over_time([step[i] for step in vs]).detach() for i in range(n)]
+        psi_next = [over_time([step[i] for step in psis]).detach() for i in range(n)] if self.feature_keys else []
+        self._write_next(td, v_next, psi_next)
         return td
 
     def _write_next(self, td: TensorDictBase, v_next, psi_next) -> None:
@@ -313,16 +321,3 @@ class LIFCore(TensorDictModuleBase):
 def _bcast(m: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     """Reshape a ``[N, 1]`` mask to broadcast against ``[N, *F]``."""
     return m.reshape(m.shape[0], *([1] * (like.dim() - 1)))
-
-
-# tensordict's string-key fast paths: the public get/set re-parse and re-validate every key, which
-# costs as much as a LIF layer at batch 1. Shapes are validated above.
-def _get(td: TensorDictBase, key: NestedKey):
-    return td._get_str(key, None) if isinstance(key, str) else td.get(key, None)
-
-
-def _set(td: TensorDictBase, key: NestedKey, value: torch.Tensor) -> None:
-    if isinstance(key, str):
-        td._set_str(key, value, validated=True, inplace=False)
-    else:
-        td.set(key, value)

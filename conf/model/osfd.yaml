@@ -1,0 +1,12 @@
+# OSFD: residual membrane carried across steps, leak adapted from consecutive features (eq. 15)
+family: osfd
+backbone: mlp
+hidden_sizes: [512, 512]
+options:
+  tau_min: 0.1
+  tau_max: 0.9
+  beta: 5.0
+  tau_per_channel: false
+  threshold: 1.0
+  surrogate: atan
+  detach_reset: false

@@ -1,0 +1,8 @@
+# Spiking, one step per decision, membrane zeroed every step (activation-quantized ANN, paper fig. 1c)
+family: qann
+backbone: mlp
+hidden_sizes: [512, 512]
+options:
+  threshold: 1.0
+  surrogate: atan
+  detach_reset: false

@@ -1,0 +1,10 @@
+# Vanilla directly-trained SNN (DSQN / SNN-PPO): T steps per decision, state reset every decision
+family: snn
+backbone: mlp
+hidden_sizes: [512, 512]
+options:
+  time_steps: 4
+  tau: 0.5
+  threshold: 1.0
+  surrogate: atan
+  detach_reset: false
