@@ -97,7 +97,8 @@ def main() -> None:
             samples[(fam, batch, mode)].append(timer(fn, iters[(fam, batch, mode)]))
     med = {k: min(v) for k, v in samples.items()}
 
-    print(f"obs={args.obs} hidden={args.hidden} threads=1 rounds={args.rounds}  (microseconds per call, best of rounds)")
+    print(f"obs={args.obs} hidden={args.hidden} threads=1 rounds={args.rounds}"
+          "  (microseconds per call, best of rounds)")
     print(f"{'family':<12}{'b=1 act':>10}{'b=1 train':>11}{'b=64 act':>10}{'b=64 train':>12}"
           f"{'  ratios vs ann (b1 act, b1 train, b64 act, b64 train)'}")
     for fam in FAMILIES:

@@ -1,0 +1,84 @@
+"""One factory from a name plus options to the TorchRL env the training code uses.
+
+Names:
+- ``maze:<task>`` (``maze:u_shape``, ``maze:spiral``, ...): ``MazeEnv`` through ``GymWrapper``,
+  with ``info["success"]`` read into the tensordict; ``num_envs > 1`` gives a ``SerialEnv`` (or a
+  ``ParallelEnv`` with ``parallel=True``).
+- ``pacman:<layout>`` (``pacman:mediumClassic``, a layout file path after the colon also works):
+  the native batched ``PacmanTorchEnv`` with ``batch_size=[num_envs]``.
+- any other string: a gymnasium id (``CartPole-v1``, ``osfd/Maze-Room-v0``) through ``GymEnv``.
+
+Every env gets ``InitTracker`` (the ``is_init`` key the spiking core needs), ``StepCounter`` and
+``RewardSum``; float64 observations become float32.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import torch
+from torchrl.data import Categorical, Composite
+from torchrl.envs import (
+    Compose,
+    DoubleToFloat,
+    EnvBase,
+    GymEnv,
+    GymWrapper,
+    InitTracker,
+    ParallelEnv,
+    RewardSum,
+    SerialEnv,
+    StepCounter,
+    TransformedEnv,
+)
+from torchrl.envs.gym_like import default_info_dict_reader
+
+from .maze.env import MazeEnv
+from .maze.maps import MAZE_TASKS
+from .pacman.torchrl_env import PacmanTorchEnv
+
+
+def _maze_env(task: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
+    env = GymWrapper(MazeEnv(task, **options))
+    spec = Composite(success=Categorical(2, (1,), dtype=torch.bool))  # the same key and shape as Pac-Man's
+    env.set_info_dict_reader(default_info_dict_reader(["success"], spec=spec))
+    if seed is not None:
+        env.set_seed(seed)
+    return env
+
+
+def _gym_env(env_id: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
+    env = GymEnv(env_id, **options)
+    if seed is not None:
+        env.set_seed(seed)
+    return env
+
+
+def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bool = False,
+             **options: Any) -> TransformedEnv:
+    """Build the TorchRL env called ``name`` (see the module docstring) with the standard transforms."""
+    if int(num_envs) != num_envs or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs}")
+    kind, _, arg = name.partition(":")
+    if kind == "pacman" and arg:
+        base: EnvBase = PacmanTorchEnv(arg, num_envs=num_envs, seed=seed, **options)
+    else:
+        if kind == "maze" and arg:
+            if arg not in MAZE_TASKS:
+                raise ValueError(f"unknown maze task {arg!r}; valid tasks: {', '.join(MAZE_TASKS)}")
+            build = functools.partial(_maze_env, arg)
+        elif kind in ("maze", "pacman"):
+            raise ValueError(f"{name!r}: give the task after the colon, e.g. 'maze:u_shape' or 'pacman:mediumClassic'")
+        else:
+            build = functools.partial(_gym_env, name)
+        if num_envs == 1:
+            base = build(seed, options)
+        else:
+            fns = [functools.partial(build, None if seed is None else seed + i, options) for i in range(num_envs)]
+            base = (ParallelEnv if parallel else SerialEnv)(num_envs, fns)
+    env = TransformedEnv(base, Compose(InitTracker(), StepCounter(), RewardSum()))
+    obs_spec = env.observation_spec.get("observation", None)
+    if obs_spec is not None and obs_spec.dtype == torch.float64:
+        env.append_transform(DoubleToFloat())
+    return env
