@@ -25,7 +25,7 @@ $(STAMP): pyproject.toml | $(PYTHON)
 install: $(STAMP)
 
 train: install
-	$(PYTHON) -m osfd_torchrl.demo
+	$(PYTHON) -m osfd_torchrl.train
 
 test: install
 	$(PYTHON) -m pytest -q

@@ -2,4 +2,3 @@
 family: ann
 backbone: mlp
 hidden_sizes: [512, 512]
-options: {}

@@ -2,4 +2,3 @@
 family: drqn
 backbone: mlp
 hidden_sizes: [512, 512]
-options: {}

@@ -2,11 +2,10 @@
 family: osfd
 backbone: mlp
 hidden_sizes: [512, 512]
-options:
-  tau_min: 0.1
-  tau_max: 0.9
-  beta: 5.0
-  tau_per_channel: false
-  threshold: 1.0
-  surrogate: atan
-  detach_reset: false
+tau_min: 0.1
+tau_max: 0.9
+beta: 5.0
+tau_per_channel: false
+threshold: 1.0
+surrogate: atan
+detach_reset: false

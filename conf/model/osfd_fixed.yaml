@@ -2,8 +2,7 @@
 family: osfd_fixed
 backbone: mlp
 hidden_sizes: [512, 512]
-options:
-  tau: 0.5
-  threshold: 1.0
-  surrogate: atan
-  detach_reset: false
+tau: 0.5
+threshold: 1.0
+surrogate: atan
+detach_reset: false

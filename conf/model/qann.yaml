@@ -2,7 +2,6 @@
 family: qann
 backbone: mlp
 hidden_sizes: [512, 512]
-options:
-  threshold: 1.0
-  surrogate: atan
-  detach_reset: false
+threshold: 1.0
+surrogate: atan
+detach_reset: false

@@ -2,9 +2,8 @@
 family: snn
 backbone: mlp
 hidden_sizes: [512, 512]
-options:
-  time_steps: 4
-  tau: 0.5
-  threshold: 1.0
-  surrogate: atan
-  detach_reset: false
+time_steps: 4
+tau: 0.5
+threshold: 1.0
+surrogate: atan
+detach_reset: false

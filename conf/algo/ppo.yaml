@@ -1,0 +1,15 @@
+# PPO (paper table 6: gamma 0.98, actor lr 1e-4, critic lr 1e-3, GAE 0.95, 10 epochs, clip 0.2)
+name: ppo
+gamma: 0.98
+gae_lambda: 0.95
+actor_lr: 1.0e-4
+critic_lr: 1.0e-3
+epochs: 10
+clip_epsilon: 0.2
+entropy_coeff: 0.01
+critic_coeff: 1.0
+num_envs: 8                  # parallel episodes per batch (rows of the [num_envs, T] batch)
+rollout_len: 64              # steps per row; frames_per_batch = num_envs * rollout_len
+minibatch_rows: 2            # whole rows per minibatch: recurrent state needs contiguous sequences
+max_grad_norm: 0.5
+continuous: false            # maze only: PointMaze's continuous force instead of compass moves

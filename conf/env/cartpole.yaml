@@ -1,0 +1,4 @@
+defaults:
+  - gym
+  - _self_
+id: CartPole-v1

@@ -1,0 +1,5 @@
+defaults:
+  - maze
+  - _self_
+task: g1
+label: maze-g1

@@ -1,0 +1,5 @@
+defaults:
+  - maze
+  - _self_
+task: s_shape
+label: maze-s_shape

@@ -1,0 +1,5 @@
+defaults:
+  - pacman
+  - _self_
+layout: smallGrid
+label: pacman-smallGrid

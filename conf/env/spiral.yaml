@@ -1,0 +1,5 @@
+defaults:
+  - maze
+  - _self_
+task: spiral
+label: maze-spiral

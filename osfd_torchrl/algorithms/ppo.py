@@ -1,0 +1,86 @@
+"""PPO from TorchRL pieces: ProbabilisticActor + critic, GAE (vectorized, vmap on) and ClipPPOLoss.
+
+Batches are ``[num_envs, T]``; minibatches are whole rows, because a stateful actor recomputes its
+log-probabilities from the stored state along contiguous sequences (DESIGN §2). The collection
+policy runs actor and critic together, so both cores' states are stored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+from torchrl.modules import OneHotCategorical, ProbabilisticActor, TanhNormal, set_recurrent_mode
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+
+@dataclass
+class PPOLearner:
+    actor: ProbabilisticActor
+    critic: torch.nn.Module
+    policy: TensorDictSequential
+    gae: GAE
+    loss: ClipPPOLoss
+    optim: torch.optim.Optimizer
+    cfg: DictConfig
+    updates: int = 0
+
+    @property
+    def eval_policy(self):
+        return self.actor
+
+    def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
+        data = data.exclude("state_value", ("next", "state_value"))
+        rows = data.shape[0]
+        stats = {"loss_objective": [], "loss_critic": [], "entropy": [], "clip_fraction": []}
+        for _ in range(self.cfg.epochs):
+            with torch.no_grad(), set_recurrent_mode(True):
+                self.gae(data)
+            for idx in torch.randperm(rows).split(self.cfg.minibatch_rows):
+                out = self.loss(data[idx])
+                total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+                self.optim.zero_grad()
+                total.backward()
+                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+                self.optim.step()
+                self.updates += 1
+                for k in stats:
+                    if k in out.keys():
+                        stats[k].append(out[k].detach())
+        res = {k: torch.stack(v).mean().item() for k, v in stats.items() if v}
+        res["loss"] = res.get("loss_objective", 0.0) + res.get("loss_critic", 0.0)
+        return res
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optim": self.optim.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optim.load_state_dict(state["optim"])
+        self.updates = state["updates"]
+
+
+def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.nn.Module, action_spec,
+                     continuous: bool, family: str) -> PPOLearner:
+    """``actor_net`` writes ``logits`` (discrete) or ``params`` (2 x action dims, continuous)."""
+    if continuous:
+        head = TensorDictSequential(actor_net, TensorDictModule(NormalParamExtractor(), ["params"], ["loc", "scale"]))
+        actor = ProbabilisticActor(head, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
+                                   distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high},
+                                   return_log_prob=True)
+    else:
+        actor = ProbabilisticActor(actor_net, in_keys=["logits"], spec=action_spec,
+                                   distribution_class=OneHotCategorical, return_log_prob=True)
+    # TorchRL's LSTMModule branches on data in recurrent mode, so drqn needs GAE's non-vmap path
+    gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, vectorized=True,
+              deactivate_vmap=family == "drqn")
+    loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coeff,
+                       critic_coeff=cfg.critic_coeff, normalize_advantage=True, loss_critic_type="l2")
+    loss.set_keys(value="state_value")
+    optim = torch.optim.Adam([{"params": actor.parameters(), "lr": cfg.actor_lr},
+                              {"params": critic.parameters(), "lr": cfg.critic_lr}])
+    return PPOLearner(actor, critic, TensorDictSequential(actor, critic), gae, loss, optim, cfg)

@@ -1,0 +1,174 @@
+"""DQN, Double DQN and SARSA from TorchRL pieces: QValueModule, EGreedyModule, a replay buffer,
+DQNLoss / SARSALoss and a target-network updater. ``QLearner.update(batch)`` is one round of training.
+
+Replay, ``replay.mode``:
+- ``single``: transitions with their stored state (the paper's protocol). A sample ``[N]`` is
+  replayed as ``[N, 1]`` (N length-1 sequences), because TorchRL losses run in recurrent mode.
+- ``slices``: ``SliceSampler`` sequences ``[S, L]`` (time last); ``("next", "is_init")`` is OR-ed with
+  ``"is_init"`` after sampling (DESIGN §2) and the first ``burn_in`` steps of every slice only warm
+  the state up (masked out of the loss). ``auto`` picks slices for ``drqn`` (TorchRL's LSTMModule
+  writes next-state placeholders, so it cannot replay single transitions) and single otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
+from torchrl.modules import EGreedyModule, QValueModule
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+
+from .sarsa_loss import SARSALoss
+
+
+class ConfigError(ValueError):
+    """A combination of options that cannot work; the message says why in one line."""
+
+
+def replay_mode(cfg: DictConfig, family: str) -> str:
+    mode = cfg.replay.mode
+    if mode == "auto":
+        return "slices" if family == "drqn" else "single"
+    if mode not in ("single", "slices"):
+        raise ConfigError(f"algo.replay.mode must be single, slices or auto, got {mode!r}")
+    if family == "drqn" and mode == "single":
+        raise ConfigError("model=drqn needs algo.replay.mode=slices: TorchRL's LSTMModule writes next-state "
+                          "placeholders, so single transitions cannot give the target network its state")
+    return mode
+
+
+def add_next_action(data: TensorDictBase) -> TensorDictBase:
+    """SARSA: ``("next", "action")`` = the action taken at t+1, kept where it exists.
+
+    ``data`` is ``[T]`` or ``[B, T]`` (time last). Terminal steps need no next action; steps cut by
+    truncation or by the end of the batch have none and are dropped. Returns a flat ``[M]`` batch.
+    """
+    action = data.get("action")
+    t_dim = data.batch_dims - 1
+    nxt = torch.cat([action.narrow(t_dim, 1, action.shape[t_dim] - 1), action.narrow(t_dim, 0, 1)], dim=t_dim)
+    data.set(("next", "action"), nxt)
+    done = data.get(("next", "done")).squeeze(-1)
+    terminated = data.get(("next", "terminated")).squeeze(-1)
+    last = torch.zeros_like(done)
+    last.select(t_dim, -1).fill_(True)
+    keep = terminated | (~done & ~last)
+    return data[keep]
+
+
+@dataclass
+class QLearner:
+    qnet: TensorDictSequential  # network + QValueModule (greedy: the evaluation policy)
+    policy: TensorDictSequential  # qnet + EGreedyModule (collection)
+    explore: EGreedyModule
+    loss: torch.nn.Module
+    updater: HardUpdate | SoftUpdate
+    optim: torch.optim.Optimizer
+    buffer: TensorDictReplayBuffer
+    cfg: DictConfig
+    mode: str
+    state_keys: list[str]
+    updates: int = 0
+    _pending: float = 0.0
+
+    @property
+    def eval_policy(self):
+        return self.qnet
+
+    def _store(self, data: TensorDictBase) -> None:
+        if self.cfg.name == "sarsa":
+            data = add_next_action(data)
+        data = (data.reshape(-1) if self.mode == "single" else data).clone(False)
+        if self.cfg.replay.half_state:  # (reshape/clone(False): a new tree, the caller's batch stays float)
+            for k in self.state_keys:
+                for key in (k, ("next", k)):
+                    if key in data.keys(True):
+                        data.set(key, data.get(key).half())
+        self.buffer.extend(data)
+
+    def _sample(self) -> TensorDictBase:
+        sample = self.buffer.sample()
+        if self.cfg.replay.half_state:
+            for k in self.state_keys:
+                for key in (k, ("next", k)):
+                    if key in sample.keys(True):
+                        sample.set(key, sample.get(key).float())
+        if self.mode == "single":
+            return sample.unsqueeze(-1)
+        # slices [S, L]: cut the next-state pass at slice starts and episode starts; burn-in
+        sample.set(("next", "is_init"), sample.get(("next", "is_init")) | sample.get("is_init"))
+        mask = sample.get(("collector", "mask"), None)
+        burn = torch.ones(sample.shape, dtype=torch.bool)
+        burn[..., : self.cfg.replay.burn_in] = False
+        sample.set(("collector", "mask"), burn if mask is None else mask & burn)
+        return sample
+
+    def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
+        """Store the batch, then the gradient updates its frames pay for (``train_every``)."""
+        self._store(data)
+        self.explore.step(data.numel())
+        out: dict[str, float] = {"epsilon": float(self.explore.eps)}
+        if frames < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
+            return out
+        self._pending += data.numel() / self.cfg.train_every
+        losses = []
+        while self._pending >= 1:
+            self._pending -= 1
+            loss = self.loss(self._sample())["loss"]
+            self.optim.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+            self.optim.step()
+            self.updater.step()
+            self.updates += 1
+            losses.append(loss.detach())
+        if losses:
+            out["loss"] = torch.stack(losses).mean().item()
+        return out
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optim": self.optim.state_dict(), "explore": self.explore.state_dict(),
+                "updates": self.updates, "pending": self._pending, "updater": getattr(self.updater, "counter", 0)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optim.load_state_dict(state["optim"])
+        self.explore.load_state_dict(state["explore"])
+        self.updates, self._pending = state["updates"], state["pending"]
+        if hasattr(self.updater, "counter"):
+            self.updater.counter = state["updater"]
+
+
+def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_keys: list[str],
+                   family: str) -> QLearner:
+    """Build DQN (``cfg.double`` for Double DQN) or SARSA (``cfg.name == "sarsa"``) around ``net``."""
+    mode = replay_mode(cfg, family)
+    qnet = TensorDictSequential(net, QValueModule(spec=action_spec))
+    explore = EGreedyModule(action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
+                            annealing_num_steps=cfg.eps_decay_frames)
+    policy = TensorDictSequential(qnet, explore)
+    if cfg.name == "sarsa":
+        loss = SARSALoss(qnet, gamma=cfg.gamma, loss_function=cfg.loss, delay_value=True)
+    else:
+        loss = DQNLoss(qnet, action_space=action_spec, delay_value=True, double_dqn=bool(cfg.double),
+                       loss_function=cfg.loss)
+        loss.make_value_estimator(gamma=cfg.gamma)
+    if cfg.target_update == "hard":
+        updater = HardUpdate(loss, value_network_update_interval=cfg.hard_update_interval)
+    elif cfg.target_update == "soft":
+        updater = SoftUpdate(loss, tau=cfg.soft_update_tau)
+    else:
+        raise ConfigError(f"algo.target_update must be hard or soft, got {cfg.target_update!r}")
+    optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+    if mode == "single":
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+    else:
+        length = cfg.replay.slice_len
+        sampler = SliceSampler(slice_len=length, traj_key=("collector", "traj_ids"), strict_length=False,
+                               output_layout="batch_time")
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=sampler,
+                                        batch_size=max(cfg.batch_size // length, 1) * length)
+    return QLearner(qnet, policy, explore, loss, updater, optim, buffer, cfg, mode, state_keys)

@@ -1,0 +1,53 @@
+"""Small factories from the Hydra config to envs and networks (no plugin framework)."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from ..algorithms import ConfigError
+from ..envs import make_env
+from ..models import FAMILIES, make_model
+
+MODEL_KEYS = ("family", "backbone", "hidden_sizes")
+
+
+def env_kwargs(env_cfg: DictConfig, *, continuous: bool = False) -> tuple[str, dict[str, Any]]:
+    """``(factory name, options)`` for ``envs.make_env``."""
+    options = env_cfg.get("options", None)
+    extra = OmegaConf.to_container(options, resolve=True) if options else {}
+    if env_cfg.kind == "maze":
+        opts = dict(radius=env_cfg.radius, frame_skip=env_cfg.frame_skip, n_actions=env_cfg.n_actions,
+                    max_steps=env_cfg.max_steps, visited=env_cfg.visited, discrete=not continuous)
+        return f"maze:{env_cfg.task}", {**opts, **extra}
+    if continuous:
+        raise ConfigError(f"algo.continuous=true needs a maze env (PointMaze forces); env {env_cfg.label} has "
+                          "discrete actions only")
+    if env_cfg.kind == "pacman":
+        opts = dict(radius=env_cfg.radius, noise=env_cfg.noise, ghost_policy=env_cfg.ghost_policy,
+                    max_steps=env_cfg.max_steps)
+        return f"pacman:{env_cfg.layout}", {**opts, **extra}
+    if env_cfg.kind == "gym":
+        return env_cfg.id, extra
+    raise ConfigError(f"env.kind must be maze, pacman or gym, got {env_cfg.kind!r}")
+
+
+def build_env(env_cfg: DictConfig, seed: int, num_envs: int = 1, continuous: bool = False):
+    name, opts = env_kwargs(env_cfg, continuous=continuous)
+    return make_env(name, num_envs=num_envs, seed=seed, **opts)
+
+
+def env_factory(env_cfg: DictConfig, seed: int, num_envs: int = 1, continuous: bool = False):
+    """A picklable env constructor (for multi-process collectors)."""
+    return functools.partial(build_env, env_cfg, seed, num_envs, continuous)
+
+
+def build_model(model_cfg: DictConfig, obs_shape, num_outputs: int, **keys):
+    cfg = OmegaConf.to_container(model_cfg, resolve=True)
+    family = cfg.pop("family")
+    if family not in FAMILIES:
+        raise ConfigError(f"unknown model family {family!r}; valid: {', '.join(FAMILIES)}")
+    backbone, hidden = cfg.pop("backbone"), cfg.pop("hidden_sizes")
+    return make_model(family, obs_shape, num_outputs, backbone=backbone, hidden_sizes=hidden, **cfg, **keys)

@@ -1,0 +1,132 @@
+"""The training entry point: every algo x family trains, runs are reproducible, resume, sweeps, errors."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from osfd_torchrl.algorithms import ConfigError
+from osfd_torchrl.models import FAMILIES
+from osfd_torchrl.train import train
+
+CONF = str(Path(__file__).parents[1] / "conf")
+ROOT = Path(__file__).parents[1]
+FAST = ["model.hidden_sizes=[32,32]", "eval.episodes=2", "logger.progress=false", "logger.log_interval=100",
+        "checkpoint.interval=0", "collector.frames_per_batch=50"]
+Q_FAST = ["algo.init_random_frames=50", "algo.batch_size=16"]
+PPO_FAST = ["algo.num_envs=2", "algo.rollout_len=25", "algo.epochs=2", "algo.minibatch_rows=1"]
+
+
+def cfg_of(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+def rows(run_dir):
+    with open(Path(run_dir) / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("algo", ["dqn", "ddqn", "sarsa", "ppo"])
+def test_every_algo_and_family_trains_a_few_hundred_frames(algo, family, tmp_path):
+    extra = PPO_FAST if algo == "ppo" else Q_FAST
+    cfg = cfg_of(f"algo={algo}", f"model={family}", "env=cartpole", "total_frames=200", *FAST, *extra)
+    result = train(cfg, tmp_path)
+    assert result["episodes"] == 2 and len(result["returns"]) == 2
+    table = rows(tmp_path)
+    assert int(table[-1]["frames"]) >= 200 and float(table[-1]["updates"]) > 0
+    assert (tmp_path / "learning_curve.png").stat().st_size > 0 and (tmp_path / "checkpoint.pt").exists()
+    if family in ("osfd", "osfd_fixed", "qann", "snn"):
+        rate = "actor_rate_l0" if algo == "ppo" else "rate_l0"
+        assert table[-1][rate] != ""
+    if family == "osfd":
+        assert 0.1 <= float(table[-1]["actor_tau_l0" if algo == "ppo" else "tau_l0"]) <= 0.9
+
+
+def test_maze_dqn_writes_success_and_the_eval_file(tmp_path):
+    cfg = cfg_of("algo=dqn", "model=osfd", "env=u_shape", "total_frames=300", *FAST, *Q_FAST)
+    train(cfg, tmp_path)
+    ev = json.loads((tmp_path / "eval.json").read_text())
+    assert {"mean", "std", "returns", "success_rate"} <= set(ev) and ev["env"] == "maze-u_shape"
+    assert rows(tmp_path)[-1]["success_rate"] != ""
+
+
+def test_pacman_ppo_and_continuous_maze_ppo(tmp_path):
+    train(cfg_of("algo=ppo", "model=osfd", "env=smallGrid", "total_frames=100", *FAST, *PPO_FAST), tmp_path / "a")
+    train(cfg_of("algo=ppo", "model=ann", "env=u_shape", "algo.continuous=true", "total_frames=100", *FAST,
+                 *PPO_FAST), tmp_path / "b")
+    assert (tmp_path / "a" / "eval.json").exists() and (tmp_path / "b" / "eval.json").exists()
+
+
+def test_same_seed_gives_the_same_first_metrics_rows(tmp_path):
+    cfg = cfg_of("algo=dqn", "model=osfd", "env=cartpole", "total_frames=300", *FAST, *Q_FAST)
+    train(cfg, tmp_path / "a")
+    train(cfg, tmp_path / "b")
+    a, b = rows(tmp_path / "a"), rows(tmp_path / "b")
+    for ra, rb in zip(a, b):
+        ra.pop("wall_time"), rb.pop("wall_time")
+        assert ra == rb
+
+
+def test_slices_replay_with_burn_in_and_half_precision_state(tmp_path):
+    cfg = cfg_of("algo=ddqn", "model=osfd", "env=cartpole", "total_frames=200", *FAST, "algo.replay.mode=slices",
+                 "algo.replay.half_state=true", *Q_FAST)
+    train(cfg, tmp_path)
+    assert float(rows(tmp_path)[-1]["updates"]) > 0
+
+
+def test_incompatible_combinations_say_why():
+    with pytest.raises(ConfigError, match="needs a discrete action space"):
+        train(cfg_of("algo=dqn", "env=gym", "env.id=Pendulum-v1", *FAST), Path("/tmp/never"))
+    with pytest.raises(ConfigError, match="model=drqn needs algo.replay.mode=slices"):
+        train(cfg_of("algo=dqn", "model=drqn", "algo.replay.mode=single", "env=cartpole", *FAST), Path("/tmp/never"))
+    with pytest.raises(ConfigError, match="resume: no checkpoint.pt"):
+        train(cfg_of("env=cartpole", "resume=true", *FAST), Path("/tmp/osfd-empty-run"))
+
+
+def _cli(*args, timeout=300, check=True):
+    proc = subprocess.run([sys.executable, "-m", "osfd_torchrl.train", *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(proc.stderr[-3000:])
+    return proc
+
+
+def test_unknown_choice_prints_hydras_list_and_bad_combination_one_line():
+    proc = _cli("algo=a2c", check=False)
+    assert proc.returncode != 0 and "Available options" in proc.stderr and "ppo" in proc.stderr
+    proc = _cli("model=lstm", check=False)
+    assert "Available options" in proc.stderr and "osfd_fixed" in proc.stderr
+    proc = _cli("env=bigMaze", check=False)
+    assert "Available options" in proc.stderr and "mediumClassic" in proc.stderr
+    proc = _cli("algo=sarsa", "env=gym", "env.id=Pendulum-v1", "hydra.run.dir=/tmp/osfd-bad", check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].startswith("error: algo=sarsa needs a discrete action space")
+
+
+def test_kill_and_resume_continue_the_frame_counter_and_the_csv(tmp_path):
+    run = tmp_path / "run"
+    args = ["algo=dqn", "model=osfd", "env=cartpole", "total_frames=600", *FAST, "checkpoint.interval=200",
+            *Q_FAST, f"hydra.run.dir={run}"]
+    crashed = _cli(*args, "debug.stop_after_frames=450", check=False)
+    assert crashed.returncode == 3 and not (run / "eval.json").exists()
+    assert [int(r["frames"]) for r in rows(run)] == [100, 200, 300, 400]
+    _cli(*args, "resume=true")
+    frames = [int(r["frames"]) for r in rows(run)]
+    assert frames == [100, 200, 300, 400, 500, 600], frames  # rows after the checkpoint were redone once
+    assert json.loads((run / "eval.json").read_text())["frames"] == 600
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_two_seed_multirun_produces_two_run_dirs_with_evaluations(launcher, tmp_path):
+    sweep = tmp_path / "sweep"
+    _cli("-m", "seed=0,1", f"hydra/launcher={launcher}", "env=cartpole", "total_frames=100", *FAST,
+         *Q_FAST, f"hydra.sweep.dir={sweep}", timeout=600)
+    evals = sorted(sweep.rglob("eval.json"))
+    assert len(evals) == 2
+    assert {json.loads(p.read_text())["seed"] for p in evals} == {0, 1}
