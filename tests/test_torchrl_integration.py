@@ -167,5 +167,15 @@ def test_ppo_on_spiking_actor_and_critic_starts_with_unit_importance_weights():
         dist = actor.get_dist(data.clone())
     log_w = dist.log_prob(data["action"]) - data["action_log_prob"]
     assert log_w.abs().max() < 1e-5
+    # the paper's protocol: single steps replayed from their stored state, [n, 1]
+    steps = data.exclude("advantage", "value_target")
+    with torch.no_grad():
+        gae(steps)  # step mode: the critic reads the stored states
+    flat = steps.reshape(-1)[torch.randperm(128)[:32]].unsqueeze(-1)
+    out_steps = loss(flat)
+    assert out_steps["clip_fraction"].item() == 0.0
+    with set_recurrent_mode(True), torch.no_grad():
+        lw = actor.get_dist(flat.clone()).log_prob(flat["action"]) - flat["action_log_prob"]
+    assert lw.abs().max() < 1e-5
     (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
     assert actor_net.synapses[0].weight.grad.abs().sum() > 0

@@ -130,3 +130,9 @@ def test_two_seed_multirun_produces_two_run_dirs_with_evaluations(launcher, tmp_
     evals = sorted(sweep.rglob("eval.json"))
     assert len(evals) == 2
     assert {json.loads(p.read_text())["seed"] for p in evals} == {0, 1}
+
+
+def test_multi_process_collection_with_two_workers(tmp_path):
+    cfg = cfg_of("algo=dqn", "model=osfd", "env=cartpole", "total_frames=200", "collector.workers=2", *FAST, *Q_FAST)
+    train(cfg, tmp_path)
+    assert int(rows(tmp_path)[-1]["frames"]) >= 200

@@ -10,6 +10,9 @@ entropy_coeff: 0.01
 critic_coeff: 1.0
 num_envs: 8                  # parallel episodes per batch (rows of the [num_envs, T] batch)
 rollout_len: 64              # steps per row; frames_per_batch = num_envs * rollout_len
-minibatch_rows: 2            # whole rows per minibatch: recurrent state needs contiguous sequences
+minibatch: auto              # transitions: single steps from their stored state (paper) | rows: whole rows, BPTT
+                             # | auto: rows for drqn (LSTMModule cannot replay single steps), transitions otherwise
+minibatch_size: 64           # transitions per minibatch
+minibatch_rows: 2            # rows per minibatch (minibatch=rows; a stateful net needs contiguous sequences)
 max_grad_norm: 0.5
 continuous: false            # maze only: PointMaze's continuous force instead of compass moves

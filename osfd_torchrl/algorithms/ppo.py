@@ -1,8 +1,15 @@
 """PPO from TorchRL pieces: ProbabilisticActor + critic, GAE (vectorized, vmap on) and ClipPPOLoss.
 
-Batches are ``[num_envs, T]``; minibatches are whole rows, because a stateful actor recomputes its
-log-probabilities from the stored state along contiguous sequences (DESIGN §2). The collection
-policy runs actor and critic together, so both cores' states are stored.
+Batches are ``[num_envs, T]``; the collection policy runs actor and critic together, so both cores'
+states are stored with every step. Two minibatch schemes (``algo.minibatch``):
+
+- ``transitions`` (``auto`` picks it except for drqn; the paper's protocol, its algorithm 1): shuffled single steps replayed as
+  ``[n, 1]`` from their stored state; GAE runs the critic in step mode on the stored states. No
+  backpropagation through time, so a stateful network costs about what an ANN does.
+- ``rows``: whole rows ``[rows, T]`` in recurrent mode (GAE in recurrent mode too): gradients flow
+  through the membrane along the sequence (BPTT), several times slower for stateful networks.
+
+Either way the recomputed log-probabilities equal the collected ones before the first update.
 """
 
 from __future__ import annotations
@@ -17,6 +24,8 @@ from torchrl.modules import OneHotCategorical, ProbabilisticActor, TanhNormal, s
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from .q_learning import ConfigError
+
 
 @dataclass
 class PPOLearner:
@@ -27,21 +36,30 @@ class PPOLearner:
     loss: ClipPPOLoss
     optim: torch.optim.Optimizer
     cfg: DictConfig
+    minibatch: str = "transitions"
     updates: int = 0
 
     @property
     def eval_policy(self):
         return self.actor
 
+    def _minibatches(self, data: TensorDictBase):
+        if self.minibatch == "rows":
+            for idx in torch.randperm(data.shape[0]).split(self.cfg.minibatch_rows):
+                yield data[idx]
+        else:
+            flat = data.reshape(-1)
+            for idx in torch.randperm(flat.shape[0]).split(self.cfg.minibatch_size):
+                yield flat[idx].unsqueeze(-1)  # [n, 1]: n sequences of one step, from stored state
+
     def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
         data = data.exclude("state_value", ("next", "state_value"))
-        rows = data.shape[0]
         stats = {"loss_objective": [], "loss_critic": [], "entropy": [], "clip_fraction": []}
         for _ in range(self.cfg.epochs):
-            with torch.no_grad(), set_recurrent_mode(True):
+            with torch.no_grad(), set_recurrent_mode(self.minibatch == "rows"):
                 self.gae(data)
-            for idx in torch.randperm(rows).split(self.cfg.minibatch_rows):
-                out = self.loss(data[idx])
+            for batch in self._minibatches(data):
+                out = self.loss(batch)
                 total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
                 self.optim.zero_grad()
                 total.backward()
@@ -67,6 +85,12 @@ class PPOLearner:
 def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.nn.Module, action_spec,
                      continuous: bool, family: str) -> PPOLearner:
     """``actor_net`` writes ``logits`` (discrete) or ``params`` (2 x action dims, continuous)."""
+    if cfg.minibatch not in ("transitions", "rows", "auto"):
+        raise ConfigError(f"algo.minibatch must be transitions, rows or auto, got {cfg.minibatch!r}")
+    minibatch = ("rows" if family == "drqn" else "transitions") if cfg.minibatch == "auto" else cfg.minibatch
+    if minibatch == "transitions" and family == "drqn":
+        raise ConfigError("model=drqn with PPO needs algo.minibatch=rows: TorchRL's LSTMModule writes next-state "
+                          "placeholders, so single stored steps cannot be replayed")
     if continuous:
         head = TensorDictSequential(actor_net, TensorDictModule(NormalParamExtractor(), ["params"], ["loc", "scale"]))
         actor = ProbabilisticActor(head, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
@@ -83,4 +107,4 @@ def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.
     loss.set_keys(value="state_value")
     optim = torch.optim.Adam([{"params": actor.parameters(), "lr": cfg.actor_lr},
                               {"params": critic.parameters(), "lr": cfg.critic_lr}])
-    return PPOLearner(actor, critic, TensorDictSequential(actor, critic), gae, loss, optim, cfg)
+    return PPOLearner(actor, critic, TensorDictSequential(actor, critic), gae, loss, optim, cfg, minibatch)

@@ -24,7 +24,9 @@ def heaviside(x: torch.Tensor) -> torch.Tensor:
     return torch.sign(F.threshold(x, 0.0, 0.0))
 
 
-class _ATanSpike(torch.autograd.Function):
+class _Spike(torch.autograd.Function):
+    """Heaviside forward; ``backward`` multiplies by the subclass's ``grad(x, alpha)``."""
+
     generate_vmap_rule = True
 
     @staticmethod
@@ -37,33 +39,23 @@ class _ATanSpike(torch.autograd.Function):
         ctx.save_for_backward(x)
         ctx.alpha = alpha
 
-    @staticmethod
-    def backward(ctx, grad_output):
+    @classmethod
+    def backward(cls, ctx, grad_output):
         (x,) = ctx.saved_tensors
-        alpha = ctx.alpha
-        grad = (alpha / 2) / (1 + (math.pi / 2 * alpha * x).square())
-        return grad_output * grad, None
+        return grad_output * cls.grad(x, ctx.alpha), None
 
 
-class _SigmoidSpike(torch.autograd.Function):
-    generate_vmap_rule = True
-
+class _ATanSpike(_Spike):
     @staticmethod
-    def forward(x: torch.Tensor, alpha: float) -> torch.Tensor:
-        return heaviside(x)
+    def grad(x: torch.Tensor, alpha: float) -> torch.Tensor:
+        return (alpha / 2) / (1 + (math.pi / 2 * alpha * x).square())
 
-    @staticmethod
-    def setup_context(ctx, inputs, output):
-        x, alpha = inputs
-        ctx.save_for_backward(x)
-        ctx.alpha = alpha
 
+class _SigmoidSpike(_Spike):
     @staticmethod
-    def backward(ctx, grad_output):
-        (x,) = ctx.saved_tensors
-        alpha = ctx.alpha
+    def grad(x: torch.Tensor, alpha: float) -> torch.Tensor:
         sg = torch.sigmoid(alpha * x)
-        return grad_output * (alpha * sg * (1 - sg)), None
+        return alpha * sg * (1 - sg)
 
 
 def atan_spike(x: torch.Tensor, alpha: float = 2.0) -> torch.Tensor:
@@ -76,30 +68,32 @@ def sigmoid_spike(x: torch.Tensor, alpha: float = 4.0) -> torch.Tensor:
     return _SigmoidSpike.apply(x, alpha)
 
 
-class ATan:
-    """ATan surrogate with a fixed ``alpha`` (default 2), usable as ``surrogate=ATan()``."""
+class Surrogate:
+    """A spike function with a fixed ``alpha``, usable as ``surrogate=ATan()``."""
 
-    def __init__(self, alpha: float = 2.0) -> None:
-        self.alpha = float(alpha)
+    _fn: type[_Spike]
+    default_alpha: float
 
-    def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        return _ATanSpike.apply(x, self.alpha)
-
-    def __repr__(self) -> str:
-        return f"ATan(alpha={self.alpha})"
-
-
-class Sigmoid:
-    """Sigmoid surrogate with a fixed ``alpha`` (default 4), usable as ``surrogate=Sigmoid()``."""
-
-    def __init__(self, alpha: float = 4.0) -> None:
-        self.alpha = float(alpha)
+    def __init__(self, alpha: float | None = None) -> None:
+        self.alpha = float(self.default_alpha if alpha is None else alpha)
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        return _SigmoidSpike.apply(x, self.alpha)
+        return self._fn.apply(x, self.alpha)
 
     def __repr__(self) -> str:
-        return f"Sigmoid(alpha={self.alpha})"
+        return f"{type(self).__name__}(alpha={self.alpha})"
+
+
+class ATan(Surrogate):
+    """ATan surrogate, alpha 2 by default."""
+
+    _fn, default_alpha = _ATanSpike, 2.0
+
+
+class Sigmoid(Surrogate):
+    """Sigmoid surrogate, alpha 4 by default."""
+
+    _fn, default_alpha = _SigmoidSpike, 4.0
 
 
 SURROGATES: dict[str, type] = {"atan": ATan, "sigmoid": Sigmoid}

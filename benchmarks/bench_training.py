@@ -1,0 +1,116 @@
+"""Training-loop speed and replay memory, measured in one run (one thread, after warm-up).
+
+1. DQN and PPO frames/s of osfd against ann (same widths) on Maze-U-shape: the whole loop of
+   ``osfd_torchrl.train`` (collector, replay, loss, optimizer, target update) without evaluation.
+2. Our DQN on CartPole against Stable-Baselines3's DQN with the same network ([64, 64]), buffer
+   (50k), update ratio (one update per 4 frames), batch (32) and learning start (300 frames).
+3. Replay memory per stored transition for each family, float32 state and float16 state.
+
+Ends with lines such as ``ratio osfd/ann dqn frames/s: 0.91``.
+Usage: python benchmarks/bench_training.py [--frames 3000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+
+from osfd_torchrl.models import FAMILIES
+from osfd_torchrl.train import make_collector, make_learner
+from osfd_torchrl.training.builders import build_env
+
+CONF = str(Path(__file__).parents[1] / "conf")
+
+
+def cfg_of(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+def loop_rate(cfg, frames: int, warmup: int) -> float:
+    """Frames/s of collection + updates, measured after ``warmup`` frames."""
+    torch.manual_seed(0)
+    learner = make_learner(cfg, build_env(cfg.env, 0, 1, bool(cfg.algo.get("continuous", False))))
+    collector = make_collector(cfg, learner.policy, frames + warmup)
+    seen, start = 0, None
+    for data in collector:
+        seen += data.numel()
+        learner.update(data, seen)
+        if start is None and seen >= warmup:
+            start, base = time.perf_counter(), seen
+    collector.shutdown()
+    return (seen - base) / (time.perf_counter() - start)
+
+
+def sb3_rate(frames: int) -> float | None:
+    try:
+        import gymnasium as gym
+        from stable_baselines3 import DQN
+    except ImportError:
+        return None
+    env = gym.make("CartPole-v1")
+    model = DQN("MlpPolicy", env, policy_kwargs={"net_arch": [64, 64]}, buffer_size=50_000, learning_starts=300,
+                batch_size=32, train_freq=4, gradient_steps=1, target_update_interval=100, seed=0, verbose=0)
+    model.learn(300)
+    start = time.perf_counter()
+    model.learn(frames, reset_num_timesteps=False)
+    return frames / (time.perf_counter() - start)
+
+
+def bytes_per_transition(family: str, half: bool) -> float:
+    cfg = cfg_of(f"model={family}", "env=u_shape", "collector.frames_per_batch=64", "total_frames=64")
+    learner = make_learner(cfg, build_env(cfg.env, 0))
+    collector = make_collector(cfg, learner.policy, 64)
+    data = next(iter(collector)).reshape(-1)
+    collector.shutdown()
+    keys = [k for k in learner.state_keys]
+    if half:
+        for k in keys:
+            for key in (k, ("next", k)):
+                if key in data.keys(True):
+                    data.set(key, data.get(key).half())
+    total = sum(t.element_size() * t.numel() for t in data.values(True, True))
+    return total / data.numel()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=3000)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    common = ["logger.progress=false", "env=u_shape"]
+    rates = {}
+    for algo in ("dqn", "ppo"):
+        for model in ("ann", "osfd"):
+            cfg = cfg_of(f"algo={algo}", f"model={model}", *common)
+            rates[(algo, model)] = loop_rate(cfg, args.frames, 512 if algo == "ppo" else 400)
+    print("training-loop frames/s on Maze-U-shape (2 hidden layers of 512, one thread)")
+    for algo in ("dqn", "ppo"):
+        print(f"  {algo}: ann {rates[(algo, 'ann')]:.0f}, osfd {rates[(algo, 'osfd')]:.0f}")
+    cart = cfg_of("algo=dqn", "model=ann", "env=cartpole", "model.hidden_sizes=[64,64]", "logger.progress=false")
+    ours = loop_rate(cart, args.frames * 2, 400)
+    sb3 = sb3_rate(args.frames * 2)
+    print(f"DQN on CartPole, MLP [64, 64], 1 update / 4 frames, batch 32: ours {ours:.0f} frames/s, "
+          + (f"Stable-Baselines3 {sb3:.0f} frames/s" if sb3 else "Stable-Baselines3 not installed "
+             "(pip install stable-baselines3 after the CPU torch)"))
+    print("replay memory per stored transition (bytes), maze r=1 observation 6x3x3, widths 512:")
+    mem = {}
+    for fam in FAMILIES:
+        if fam == "drqn":
+            continue
+        mem[fam] = (bytes_per_transition(fam, False), bytes_per_transition(fam, True))
+        print(f"  {fam:<11} float32 state {mem[fam][0]:>8.0f}   float16 state {mem[fam][1]:>8.0f}")
+    print()
+    for algo in ("dqn", "ppo"):
+        print(f"ratio osfd/ann {algo} frames/s: {rates[(algo, 'osfd')] / rates[(algo, 'ann')]:.2f}")
+    if sb3:
+        print(f"ratio ours/sb3 dqn cartpole frames/s: {ours / sb3:.2f}")
+    print(f"ratio osfd fp16/fp32 replay bytes: {mem['osfd'][1] / mem['osfd'][0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
