@@ -4,8 +4,9 @@ Batches are ``[num_envs, T]``; the collection policy runs actor and critic toget
 states are stored with every step. Two minibatch schemes (``algo.minibatch``):
 
 - ``transitions`` (``auto`` picks it except for drqn; the paper's protocol, its algorithm 1):
-  shuffled single steps replayed as ``[n, 1]`` from their stored state; GAE runs the critic in step mode on the stored states. No
-  backpropagation through time, so a stateful network costs about what an ANN does.
+  shuffled single steps replayed as ``[n, 1]`` from their stored state; GAE runs the critic in
+  step mode on the stored states. No backpropagation through time, so a stateful network costs
+  about what an ANN does.
 - ``rows``: whole rows ``[rows, T]`` in recurrent mode (GAE in recurrent mode too): gradients flow
   through the membrane along the sequence (BPTT), several times slower for stateful networks.
 
