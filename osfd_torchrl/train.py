@@ -2,7 +2,8 @@
 
 Read top to bottom: config -> env -> networks -> learner (TorchRL losses) -> collector -> loop
 (store, update, log, checkpoint) -> final deterministic evaluation -> files in the run directory:
-``config.yaml``, ``metrics.csv``, ``checkpoint.pt``, ``eval.json``, ``learning_curve.png``, ``logs/``.
+``config.yaml``, ``metrics.csv``, ``checkpoint.pt``, ``eval.json`` (with the energy of the evaluation
+episodes), ``membranes.pt`` (spiking models), ``learning_curve.png``, ``logs/``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, OneHot
 
 from .algorithms import ConfigError, make_ppo_learner, make_q_learner
+from .energy import EnergyMeter
 from .modules.diagnostics import find_cores, spiking_stats
 from .training.builders import build_env, build_model, env_factory
 from .training.evaluate import evaluate
@@ -199,7 +201,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     del last
 
     eval_env = build_env(cfg.env, cfg.seed + 10_000, 1, bool(cfg.algo.get("continuous", False)))
-    result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps)
+    with EnergyMeter(learner.eval_policy) as meter:  # real synaptic operations of the evaluation episodes
+        result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps)
+    result["energy"] = meter.summary()
+    if meter.membranes():
+        torch.save(meter.membranes(), run_dir / "membranes.pt")
     result.update(frames=counters["frames"], algo=cfg.algo.name, model=cfg.model.family, env=cfg.env.label,
                   seed=cfg.seed, wall_time=counters["wall_time"])
     (run_dir / "eval.json").write_text(json.dumps(result, indent=2))

@@ -53,6 +53,9 @@ def test_maze_dqn_writes_success_and_the_eval_file(tmp_path):
     train(cfg, tmp_path)
     ev = json.loads((tmp_path / "eval.json").read_text())
     assert {"mean", "std", "returns", "success_rate"} <= set(ev) and ev["env"] == "maze-u_shape"
+    energy = ev["energy"]
+    assert energy["acs_per_decision"] > 0 and energy["macs_per_decision"] > 0
+    assert 0 <= energy["neurons"]["core0.lif0"]["mortality"] <= 1 and (tmp_path / "membranes.pt").exists()
     assert rows(tmp_path)[-1]["success_rate"] != ""
 
 
