@@ -92,6 +92,11 @@ def save_checkpoint(path: Path, learner, counters: dict, cfg: DictConfig) -> Non
     os.replace(tmp, path)  # atomic: a crash never leaves half a checkpoint
 
 
+def membrane_snapshot(core, data, prefix: str, n: int = 2000) -> dict[str, torch.Tensor]:
+    """Up to ``n`` residual membrane values per LIF layer from a collected batch."""
+    return {f"{prefix}lif{i}": data["next", k].flatten()[:n].clone() for i, k in enumerate(core.membrane_keys)}
+
+
 def episode_stats(data) -> dict[str, list[float]]:
     ends = data["next", "done"].squeeze(-1)
     out = {"returns": data["next", "episode_reward"][ends].flatten().tolist(),
@@ -111,6 +116,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    (run_dir / "run.json").write_text(json.dumps(run_info(cfg), indent=2))
 
     probe = build_env(cfg.env, cfg.seed, 1, bool(cfg.algo.get("continuous", False)))
     learner = make_learner(cfg, probe)
@@ -147,6 +153,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     next_ckpt = (counters["frames"] // cfg.checkpoint.interval + 1) * cfg.checkpoint.interval \
         if cfg.checkpoint.interval else None
     start = time.time() - counters["wall_time"]
+    snapshots: dict[int, dict[str, torch.Tensor]] = {}
     last = None
     for data in collector:
         if counters["frames"] >= total:
@@ -175,8 +182,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
             for k in ("loss", "epsilon", "entropy", "clip_fraction"):
                 if window[k]:
                     row[k] = float(np.mean(window[k]))
+            if "action_value" in data.keys():  # Q-learning: entropy of softmax(Q), the paper's DQN entropy
+                q = data["action_value"].float()
+                row["entropy"] = float(-(q.softmax(-1) * q.log_softmax(-1)).sum(-1).mean())
             for core, prefix in zip(cores, prefixes):
                 row.update(spiking_stats(core, data, prefix))
+                snapshots.setdefault(counters["frames"], {}).update(membrane_snapshot(core, data, prefix))
             metrics.write(row)
             for k, v in row.items():
                 if isinstance(v, (int, float)):
@@ -199,11 +210,17 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     counters["wall_time"] = time.time() - start
     save_checkpoint(ckpt_path, learner, counters, cfg)
     del last
+    if snapshots:  # membrane distributions at a few points of training (first, middle, last log rows)
+        keep = sorted(snapshots)
+        keep = sorted({keep[0], keep[len(keep) // 2], keep[-1]})
+        torch.save({f: snapshots[f] for f in keep}, run_dir / "membranes_training.pt")
 
     eval_env = build_env(cfg.env, cfg.seed + 10_000, 1, bool(cfg.algo.get("continuous", False)))
     with EnergyMeter(learner.eval_policy) as meter:  # real synaptic operations of the evaluation episodes
         result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps)
     result["energy"] = meter.summary()
+    result["energy"]["energy_uj_per_episode"] = (result["energy"]["energy_pj_per_decision"] * 1e-6
+                                                 * result["energy"]["decisions"] / max(result["episodes"], 1))
     if meter.membranes():
         torch.save(meter.membranes(), run_dir / "membranes.pt")
     result.update(frames=counters["frames"], algo=cfg.algo.name, model=cfg.model.family, env=cfg.env.label,
@@ -216,6 +233,24 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
           f"{counters['wall_time']:.0f}s; eval over {result['episodes']} episodes: return {result['mean']:.3f} "
           f"± {result['std']:.3f}{succ}  ({run_dir})")
     return result
+
+
+def run_info(cfg: DictConfig) -> dict:
+    """The package commit and the command that re-runs this run alone."""
+    import subprocess
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                                cwd=Path(__file__).parent).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        overrides = [o for o in HydraConfig.get().overrides.task if not o.startswith(("hydra.", "resume"))]
+    except ValueError:  # composed without @hydra.main (tests, notebooks)
+        overrides = [f"algo={cfg.algo.name}", f"model={cfg.model.family}", f"seed={cfg.seed}"]
+    return {"commit": commit, "command": " ".join(["python -m osfd_torchrl.train", *overrides])}
 
 
 def run_directory(cfg: DictConfig) -> Path:

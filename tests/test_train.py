@@ -56,6 +56,8 @@ def test_maze_dqn_writes_success_and_the_eval_file(tmp_path):
     energy = ev["energy"]
     assert energy["acs_per_decision"] > 0 and energy["macs_per_decision"] > 0
     assert 0 <= energy["neurons"]["core0.lif0"]["mortality"] <= 1 and (tmp_path / "membranes.pt").exists()
+    assert energy["energy_uj_per_episode"] > energy["energy_uj_per_decision"]
+    assert (tmp_path / "membranes_training.pt").exists() and rows(tmp_path)[-1]["entropy"] != ""
     assert rows(tmp_path)[-1]["success_rate"] != ""
 
 

@@ -1,0 +1,84 @@
+"""Build the report: ``python -m osfd_torchrl.report RUN_OR_SWEEP_DIR [--out DIR]``.
+
+Writes ``report.md`` and PNG figures into ``DIR`` (default ``<RUN_OR_SWEEP_DIR>/report``). Runs that
+have not finished (no ``eval.json``: still going, or crashed) are counted and flagged in the tables,
+never averaged in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+from .collect import ReportError, find_runs
+from .plots import curves, membrane_plot, membrane_training_plot, sweep_plot
+from .tables import energy_table, results_table, tau_ablation_table
+
+
+def write_report(root: Path, out: Path) -> Path:
+    runs = find_runs(root)
+    out.mkdir(parents=True, exist_ok=True)
+    unfinished = [r for r in runs if not r.finished]
+    parts = [f"# Report: {root}", "",
+             f"{len(runs)} runs, {len(runs) - len(unfinished)} finished"
+             + (f"; not finished (running or crashed): {', '.join(str(r.path) for r in unfinished)}"
+                if unfinished else "") + ".", "",
+             "## Final evaluation", "",
+             "Per run: the mean return of the final policy's deterministic evaluation episodes; here the "
+             "mean ± std over seeds and the interquartile mean with a 95% stratified-bootstrap interval "
+             "(rliable).", "", results_table(runs), ""]
+    tau = tau_ablation_table(runs)
+    if tau:
+        parts += ["## Leak ablation (fixed tau vs adaptive)", "", tau, ""]
+    parts += ["## Energy per decision (evaluation episodes)", "", energy_table(runs), ""]
+    figures = [("learning_curves.png", "Learning curves", curves(runs, "return_mean", out / "learning_curves.png",
+                                                                  "episode return")),
+               ("success_curves.png", "Success rate", curves(runs, "success_rate", out / "success_curves.png",
+                                                             "success rate")),
+               ("entropy_curves.png", "Policy entropy (PPO: the policy's; DQN: softmax of Q)",
+                curves(runs, "entropy", out / "entropy_curves.png", "entropy")),
+               ("radius_sweep.png", "Observation radius sweep", sweep_plot(runs, "radius", out / "radius_sweep.png")),
+               ("noise_sweep.png", "Observation noise sweep", sweep_plot(runs, "noise", out / "noise_sweep.png")),
+               ("membranes.png", "Membrane potentials during evaluation", membrane_plot(runs, out / "membranes.png")),
+               ("membranes_training.png", "Membrane potentials during training",
+                membrane_training_plot(runs, out / "membranes_training.png"))]
+    parts += ["## Figures", ""] + [f"### {title}\n\n![{title}]({name})\n" for name, title, made in figures if made]
+    parts += ["## Re-running a cell", "", "Every run directory holds its resolved `config.yaml`; `run.json` "
+              "records the package commit and the command that re-runs it alone:", ""]
+    for r in runs:
+        info = r.info or {}
+        cmd = info.get("command") or "(no run.json)"
+        parts.append(f"- `{r.env}` / `{r.method}` / seed {r.seed} (commit {info.get('commit', '?')}): `{cmd}`")
+    parts.append("")
+    commit = _git_commit()
+    if commit:
+        parts.append(f"Report written at commit {commit}.")
+    path = out / "report.md"
+    path.write_text("\n".join(parts) + "\n")
+    return path
+
+
+def _git_commit() -> str | None:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=5).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m osfd_torchrl.report", description=__doc__)
+    parser.add_argument("root", type=Path, help="a run directory or a sweep directory")
+    parser.add_argument("--out", type=Path, default=None, help="output directory (default: ROOT/report)")
+    args = parser.parse_args(argv)
+    try:
+        path = write_report(args.root, args.out or args.root / "report")
+    except ReportError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
+    return 0
+
+

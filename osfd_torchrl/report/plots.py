@@ -1,0 +1,123 @@
+"""Figures: learning and entropy curves (mean with a std band over seeds), radius/noise sweeps, membranes."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .collect import Run
+from .tables import grouped
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
+    """One panel per env; per method the mean over seeds of ``column`` against frames, std shaded."""
+    by_env: dict[str, dict[str, list[Run]]] = defaultdict(dict)
+    for (env, method), group in grouped(runs).items():
+        if any(any(column in row for row in r.metrics) for r in group):
+            by_env[env][method] = group
+    if not by_env:
+        return False
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(by_env), figsize=(5 * len(by_env), 3.5), squeeze=False)
+    for ax, (env, methods) in zip(axes[0], sorted(by_env.items())):
+        for method, group in sorted(methods.items()):
+            series = [[(row["frames"], row[column]) for row in r.metrics if column in row] for r in group]
+            series = [s for s in series if s]
+            grid = np.array(sorted({f for s in series for f, _ in s}))
+            ys = np.array([np.interp(grid, *zip(*s)) for s in series])
+            mean, std = ys.mean(0), ys.std(0)
+            ax.plot(grid, mean, label=f"{method} (n={len(series)})")
+            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+        ax.set_title(env)
+        ax.set_xlabel("frames")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def sweep_plot(runs: list[Run], key: str, path: Path) -> bool:
+    """Final return against ``env.<key>`` (radius or noise) per method and base env, where it varies."""
+    pts: dict[tuple[str, str], dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        if r.finished and r.config["env"].get(key) is not None:
+            pts[(r.env_base, r.method)][float(r.config["env"][key])].append(r.eval["mean"])
+    pts = {k: v for k, v in pts.items() if len(v) > 1}
+    if not pts:
+        return False
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for (env, method), v in sorted(pts.items()):
+        xs = sorted(v)
+        ax.errorbar(xs, [np.mean(v[x]) for x in xs], yerr=[np.std(v[x]) for x in xs], marker="o", capsize=3,
+                    label=f"{method} / {env}")
+    ax.set_xlabel(key)
+    ax.set_ylabel("final return")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def membrane_training_plot(runs: list[Run], path: Path) -> bool:
+    """Membrane distributions per layer at the first, middle and last logged points of training."""
+    found = [(r, torch.load(r.path / "membranes_training.pt", weights_only=True)) for r in runs
+             if (r.path / "membranes_training.pt").exists()]
+    if not found:
+        return False
+    by_method: dict[str, tuple[Run, dict]] = {}
+    for r, snaps in found:
+        by_method.setdefault(f"{r.method} / {r.env}", (r, snaps))  # the first seed of each method
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(by_method), figsize=(5 * len(by_method), 3.2), squeeze=False)
+    for ax, (name, (_, snaps)) in zip(axes[0], sorted(by_method.items())):
+        for frames, layers in sorted(snaps.items()):
+            for layer, v in sorted(layers.items()):
+                ax.hist(v.numpy(), bins=50, histtype="step", density=True, label=f"{layer} @ {frames}")
+        ax.set_title(name + " (seed 0)", fontsize=9)
+        ax.set_xlabel("residual membrane potential")
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def membrane_plot(runs: list[Run], path: Path) -> bool:
+    """Histograms of the membrane potentials sampled during each method's evaluation (all seeds)."""
+    samples: dict[str, dict[str, list[torch.Tensor]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        f = r.path / "membranes.pt"
+        if f.exists():
+            for layer, v in torch.load(f, weights_only=True).items():
+                samples[f"{r.method} / {r.env}"][layer].append(v)
+    if not samples:
+        return False
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(samples), figsize=(5 * len(samples), 3.2), squeeze=False)
+    for ax, (name, layers) in zip(axes[0], sorted(samples.items())):
+        for layer, vs in sorted(layers.items()):
+            ax.hist(torch.cat(vs).numpy(), bins=60, histtype="step", density=True, label=layer)
+        ax.axvline(1.0, color="grey", lw=0.8, ls="--")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("residual membrane potential (threshold 1)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True

@@ -1,0 +1,99 @@
+"""Markdown tables: final evaluation (mean ± std and IQM with a 95% bootstrap interval), energy, tau ablation."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+from .collect import Run
+
+
+def grouped(runs: list[Run]) -> dict[tuple[str, str], list[Run]]:
+    groups: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for r in runs:
+        groups[(r.env, r.method)].append(r)
+    return dict(sorted(groups.items()))
+
+
+def _status(group: list[Run]) -> str:
+    done = sum(r.finished for r in group)
+    return "" if done == len(group) else f" [{done}/{len(group)} finished]"
+
+
+def mean_std(values: list[float]) -> tuple[float, float]:
+    arr = np.asarray(values, dtype=float)
+    return float(arr.mean()), float(arr.std())  # population std over seeds
+
+
+def iqm_ci(values: list[float], reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """Interquartile mean and its 95% stratified-bootstrap interval (rliable)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    np.random.seed(seed)  # rliable bootstraps with numpy's global generator
+    scores = {"m": np.asarray(values, dtype=float).reshape(-1, 1)}
+    point, ci = rly.get_interval_estimates(scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    return float(point["m"][0]), float(ci["m"][0][0]), float(ci["m"][1][0])
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def results_table(runs: list[Run]) -> str:
+    rows = []
+    for (env, method), group in grouped(runs).items():
+        done = [r for r in group if r.finished]
+        if not done:
+            rows.append([env, method, "no finished run" + _status(group), "", "", ""])
+            continue
+        m, s = mean_std([r.eval["mean"] for r in done])
+        iqm, lo, hi = iqm_ci([r.eval["mean"] for r in done])
+        succ = [r.eval["success_rate"] for r in done if "success_rate" in r.eval]
+        succ_txt = f"{np.mean(succ):.1%} ± {np.std(succ):.1%}" if succ else ""
+        rows.append([env, method, f"{m:.3f} ± {s:.3f}{_status(group)}", f"{iqm:.3f} [{lo:.3f}, {hi:.3f}]",
+                     succ_txt, str(len(done))])
+    return _table(["env", "method", "return mean ± std over seeds", "IQM [95% CI]", "success rate", "seeds"], rows)
+
+
+def energy_table(runs: list[Run]) -> str:
+    rows = []
+    for (env, method), group in grouped(runs).items():
+        done = [r for r in group if r.finished and "energy" in r.eval]
+        if not done:
+            continue
+        e = [r.eval["energy"] for r in done]
+        measured = np.mean([x["energy_pj_per_decision"] for x in e]) * 1e-6
+        assumed = np.mean([x["energy_15pct_pj_per_decision"] for x in e]) * 1e-6
+        layers = sorted({k for x in e for k in x.get("neurons", {})})
+        rates = ", ".join(f"{np.mean([x['neurons'][k]['firing_rate'] for x in e if k in x['neurons']]):.1%}"
+                          for k in layers)
+        dead = ", ".join(f"{np.mean([x['neurons'][k]['mortality'] for x in e if k in x['neurons']]):.1%}"
+                         for k in layers)
+        rows.append([env, method, f"{measured:.4f}", f"{assumed:.4f}",
+                     f"{np.mean([x['macs_per_decision'] for x in e]):.0f}",
+                     f"{np.mean([x['acs_per_decision'] for x in e]):.0f}", rates or "-", dead or "-"])
+    return _table(["env", "method", "energy µJ/decision (measured)", "µJ (15% assumption)", "MACs", "ACs",
+                   "firing rate per layer", "never fired per layer"], rows)
+
+
+def tau_ablation_table(runs: list[Run]) -> str | None:
+    """Fixed tau 0.1 / 0.5 / 0.9 against adaptive, per env and algorithm, where the runs contain them."""
+    cells: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        fam = r.config["model"]["family"]
+        if not r.finished or fam not in ("osfd", "osfd_fixed"):
+            continue
+        col = "adaptive" if fam == "osfd" else f"tau={r.config['model'].get('tau')}"
+        cells[(r.env, r.config["algo"]["name"])][col].append(r.eval["mean"])
+    cells = {k: v for k, v in cells.items() if len(v) > 1}
+    if not cells:
+        return None
+    cols = sorted({c for v in cells.values() for c in v}, key=lambda c: (c == "adaptive", c))
+    rows = []
+    for (env, algo), v in sorted(cells.items()):
+        rows.append([env, algo] + [("{:.3f} ± {:.3f}".format(*mean_std(v[c])) if c in v else "") for c in cols])
+    return _table(["env", "algo", *cols], rows)
