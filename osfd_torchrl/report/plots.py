@@ -86,11 +86,14 @@ def membrane_training_plot(runs: list[Run], path: Path) -> bool:
     plt = _plt()
     fig, axes = plt.subplots(1, len(by_method), figsize=(5 * len(by_method), 3.2), squeeze=False)
     for ax, (name, (_, snaps)) in zip(axes[0], sorted(by_method.items())):
+        allv = torch.cat([v for layers in snaps.values() for v in layers.values()])
+        lo, hi = torch.quantile(allv, 0.01).item(), torch.quantile(allv, 0.99).item()
         for frames, layers in sorted(snaps.items()):
             for layer, v in sorted(layers.items()):
-                ax.hist(v.numpy(), bins=50, histtype="step", density=True, label=f"{layer} @ {frames}")
+                ax.hist(v.numpy(), bins=50, range=(lo, hi), histtype="step", density=True,
+                        label=f"{layer} @ {frames}")
         ax.set_title(name + " (seed 0)", fontsize=9)
-        ax.set_xlabel("residual membrane potential")
+        ax.set_xlabel("residual membrane potential (1-99% range)")
         ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -111,11 +114,13 @@ def membrane_plot(runs: list[Run], path: Path) -> bool:
     plt = _plt()
     fig, axes = plt.subplots(1, len(samples), figsize=(5 * len(samples), 3.2), squeeze=False)
     for ax, (name, layers) in zip(axes[0], sorted(samples.items())):
+        allv = torch.cat([v for vs in layers.values() for v in vs])
+        lo, hi = torch.quantile(allv, 0.01).item(), torch.quantile(allv, 0.99).item()
         for layer, vs in sorted(layers.items()):
-            ax.hist(torch.cat(vs).numpy(), bins=60, histtype="step", density=True, label=layer)
+            ax.hist(torch.cat(vs).numpy(), bins=60, range=(lo, hi), histtype="step", density=True, label=layer)
         ax.axvline(1.0, color="grey", lw=0.8, ls="--")
         ax.set_title(name, fontsize=9)
-        ax.set_xlabel("residual membrane potential (threshold 1)")
+        ax.set_xlabel("residual membrane potential (threshold 1; 1-99% range)")
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
