@@ -38,6 +38,8 @@ lint: install
 
 bench: install
 	$(PYTHON) benchmarks/bench_acting.py
+	$(PYTHON) benchmarks/bench_envs.py
+	$(PYTHON) benchmarks/bench_training.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

@@ -74,31 +74,38 @@ def sweep_plot(runs: list[Run], key: str, path: Path) -> bool:
     return True
 
 
-def membrane_training_plot(runs: list[Run], path: Path) -> bool:
-    """Membrane distributions per layer at the first, middle and last logged points of training."""
-    found = [(r, torch.load(r.path / "membranes_training.pt", weights_only=True)) for r in runs
-             if (r.path / "membranes_training.pt").exists()]
-    if not found:
+def _histogram_panels(panels: dict[str, dict[str, torch.Tensor]], path: Path, xlabel: str) -> bool:
+    """One panel per entry, one step histogram per labelled sample, over the samples' 1-99% range."""
+    if not panels:
         return False
-    by_method: dict[str, tuple[Run, dict]] = {}
-    for r, snaps in found:
-        by_method.setdefault(f"{r.method} / {r.env}", (r, snaps))  # the first seed of each method
     plt = _plt()
-    fig, axes = plt.subplots(1, len(by_method), figsize=(5 * len(by_method), 3.2), squeeze=False)
-    for ax, (name, (_, snaps)) in zip(axes[0], sorted(by_method.items())):
-        allv = torch.cat([v for layers in snaps.values() for v in layers.values()])
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.2), squeeze=False)
+    for ax, (name, hists) in zip(axes[0], sorted(panels.items())):
+        allv = torch.cat(list(hists.values()))
         lo, hi = torch.quantile(allv, 0.01).item(), torch.quantile(allv, 0.99).item()
-        for frames, layers in sorted(snaps.items()):
-            for layer, v in sorted(layers.items()):
-                ax.hist(v.numpy(), bins=50, range=(lo, hi), histtype="step", density=True,
-                        label=f"{layer} @ {frames}")
-        ax.set_title(name + " (seed 0)", fontsize=9)
-        ax.set_xlabel("residual membrane potential (1-99% range)")
+        for label, v in hists.items():
+            ax.hist(v.numpy(), bins=50, range=(lo, hi), histtype="step", density=True, label=label)
+        ax.axvline(1.0, color="grey", lw=0.8, ls="--")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(xlabel)
         ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return True
+
+
+def membrane_training_plot(runs: list[Run], path: Path) -> bool:
+    """Membrane distributions per layer at the first, middle and last logged points of training (seed 0)."""
+    panels: dict[str, dict[str, torch.Tensor]] = {}
+    for r in runs:
+        f = r.path / "membranes_training.pt"
+        name = f"{r.method} / {r.env} (first seed)"
+        if f.exists() and name not in panels:
+            snaps = torch.load(f, weights_only=True)
+            panels[name] = {f"{layer} @ {frames}": v for frames, layers in sorted(snaps.items())
+                            for layer, v in sorted(layers.items())}
+    return _histogram_panels(panels, path, "residual membrane potential (threshold 1; 1-99% range)")
 
 
 def membrane_plot(runs: list[Run], path: Path) -> bool:
@@ -109,20 +116,5 @@ def membrane_plot(runs: list[Run], path: Path) -> bool:
         if f.exists():
             for layer, v in torch.load(f, weights_only=True).items():
                 samples[f"{r.method} / {r.env}"][layer].append(v)
-    if not samples:
-        return False
-    plt = _plt()
-    fig, axes = plt.subplots(1, len(samples), figsize=(5 * len(samples), 3.2), squeeze=False)
-    for ax, (name, layers) in zip(axes[0], sorted(samples.items())):
-        allv = torch.cat([v for vs in layers.values() for v in vs])
-        lo, hi = torch.quantile(allv, 0.01).item(), torch.quantile(allv, 0.99).item()
-        for layer, vs in sorted(layers.items()):
-            ax.hist(torch.cat(vs).numpy(), bins=60, range=(lo, hi), histtype="step", density=True, label=layer)
-        ax.axvline(1.0, color="grey", lw=0.8, ls="--")
-        ax.set_title(name, fontsize=9)
-        ax.set_xlabel("residual membrane potential (threshold 1; 1-99% range)")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
+    panels = {name: {layer: torch.cat(vs) for layer, vs in sorted(layers.items())} for name, layers in samples.items()}
+    return _histogram_panels(panels, path, "residual membrane potential (threshold 1; 1-99% range)")
