@@ -3,7 +3,8 @@
 1. DQN and PPO frames/s of osfd against ann (same widths) on Maze-U-shape: the whole loop of
    ``osfd_torchrl.train`` (collector, replay, loss, optimizer, target update) without evaluation.
 2. Our DQN on CartPole against Stable-Baselines3's DQN with the same network ([64, 64]), buffer
-   (50k), update ratio (one update per 4 frames), batch (32) and learning start (300 frames).
+   (50k), update ratio (one update per 4 frames), batch (32) and learning start (300 frames); ours
+   with one env and with 8 envs in one gymnasium SyncVectorEnv (``collector.num_envs=8``).
 3. Replay memory per stored transition for each family, float32 state and float16 state.
 
 Ends with lines such as ``ratio osfd/ann dqn frames/s: 0.91``.
@@ -91,11 +92,13 @@ def main() -> None:
     print("training-loop frames/s on Maze-U-shape (2 hidden layers of 512, one thread)")
     for algo in ("dqn", "ppo"):
         print(f"  {algo}: ann {rates[(algo, 'ann')]:.0f}, osfd {rates[(algo, 'osfd')]:.0f}")
-    cart = cfg_of("algo=dqn", "model=ann", "env=cartpole", "model.hidden_sizes=[64,64]", "logger.progress=false")
-    ours = loop_rate(cart, args.frames * 2, 400)
+    cart = ["algo=dqn", "model=ann", "env=cartpole", "model.hidden_sizes=[64,64]", "logger.progress=false"]
+    ours = loop_rate(cfg_of(*cart), args.frames * 2, 400)
+    ours_vec = loop_rate(cfg_of(*cart, "collector.num_envs=8"), args.frames * 2, 400)
     sb3 = sb3_rate(args.frames * 2)
-    print(f"DQN on CartPole, MLP [64, 64], 1 update / 4 frames, batch 32: ours {ours:.0f} frames/s, "
-          + (f"Stable-Baselines3 {sb3:.0f} frames/s" if sb3 else "Stable-Baselines3 not installed "
+    print(f"DQN on CartPole, MLP [64, 64], 1 update / 4 frames, batch 32: ours {ours:.0f} frames/s (one env), "
+          f"{ours_vec:.0f} frames/s (collector.num_envs=8, one SyncVectorEnv), "
+          + (f"Stable-Baselines3 {sb3:.0f} frames/s (one env)" if sb3 else "Stable-Baselines3 not installed "
              "(pip install stable-baselines3 after the CPU torch)"))
     print("replay memory per stored transition (bytes), maze r=1 observation 6x3x3, widths 512:")
     mem = {}
@@ -109,6 +112,7 @@ def main() -> None:
         print(f"ratio osfd/ann {algo} frames/s: {rates[(algo, 'osfd')] / rates[(algo, 'ann')]:.2f}")
     if sb3:
         print(f"ratio ours/sb3 dqn cartpole frames/s: {ours / sb3:.2f}")
+        print(f"ratio ours-8-envs/sb3 dqn cartpole frames/s: {ours_vec / sb3:.2f}")
     print(f"ratio osfd fp16/fp32 replay bytes: {mem['osfd'][1] / mem['osfd'][0]:.2f}")
 
 

@@ -12,6 +12,7 @@ threads: 1                   # torch intra-op threads per run (seeds run as para
 
 collector:
   frames_per_batch: 100      # frames collected between rounds of updates
+  num_envs: 1                # DQN/DDQN/SARSA: envs stepped together (gym ids: one SyncVectorEnv; pacman: batched)
   workers: 1                 # >1: TorchRL MultiSyncCollector over that many processes
 
 logger:

@@ -55,7 +55,7 @@ def make_learner(cfg: DictConfig, env):
 
 def make_collector(cfg: DictConfig, policy, remaining: int):
     ppo = cfg.algo.name == "ppo"
-    num_envs = cfg.algo.num_envs if ppo else 1
+    num_envs = cfg.algo.num_envs if ppo else int(cfg.collector.num_envs)
     continuous = bool(cfg.algo.get("continuous", False))
     frames_per_batch = num_envs * cfg.algo.rollout_len if ppo else cfg.collector.frames_per_batch
     workers = int(cfg.collector.workers)

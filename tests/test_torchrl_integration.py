@@ -179,3 +179,19 @@ def test_ppo_on_spiking_actor_and_critic_starts_with_unit_importance_weights():
     assert lw.abs().max() < 1e-5
     (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
     assert actor_net.synapses[0].weight.grad.abs().sum() > 0
+
+
+def test_a_self_resetting_vector_env_still_primes_state_at_episode_starts():
+    from osfd_torchrl.envs import make_env
+
+    policy, net = q_policy("osfd")
+    env = make_env("CartPole-v1", num_envs=4, seed=0)  # one gymnasium SyncVectorEnv, same-step autoreset
+    collector = Collector(env, policy, frames_per_batch=400, total_frames=400, auto_register_policy_transforms=True)
+    data = next(iter(collector))
+    collector.shutdown()
+    assert data.shape == (4, 100)
+    _check_carried(data)  # carried within episodes, zero wherever is_init
+    flat = data.reshape(-1)
+    with set_recurrent_mode(True):  # single-transition replay reproduces the collected Q values
+        recomputed = net(flat.select(*net.in_keys).clone().unsqueeze(-1))["action_value"].squeeze(1)
+    torch.testing.assert_close(recomputed, flat["action_value"])

@@ -141,3 +141,9 @@ def test_multi_process_collection_with_two_workers(tmp_path):
     cfg = cfg_of("algo=dqn", "model=osfd", "env=cartpole", "total_frames=200", "collector.workers=2", *FAST, *Q_FAST)
     train(cfg, tmp_path)
     assert int(rows(tmp_path)[-1]["frames"]) >= 200
+
+
+def test_vectorized_collection_for_q_learning(tmp_path):
+    cfg = cfg_of("algo=sarsa", "model=osfd", "env=cartpole", "total_frames=200", "collector.num_envs=4", *FAST, *Q_FAST)
+    train(cfg, tmp_path)
+    assert int(rows(tmp_path)[-1]["frames"]) >= 200 and float(rows(tmp_path)[-1]["updates"]) > 0

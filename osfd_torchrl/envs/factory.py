@@ -6,7 +6,8 @@ Names:
   ``ParallelEnv`` with ``parallel=True``).
 - ``pacman:<layout>`` (``pacman:mediumClassic``, a layout file path after the colon also works):
   the native batched ``PacmanTorchEnv`` with ``batch_size=[num_envs]``.
-- any other string: a gymnasium id (``CartPole-v1``, ``osfd/Maze-Room-v0``) through ``GymEnv``.
+- any other string: a gymnasium id (``CartPole-v1``, ``osfd/Maze-Room-v0``) through ``GymEnv``;
+  ``num_envs > 1`` gives one gymnasium ``SyncVectorEnv`` (a ``ParallelEnv`` with ``parallel=True``).
 
 Every env gets ``InitTracker`` (the ``is_init`` key the spiking core needs), ``StepCounter`` and
 ``RewardSum``; float64 observations become float32.
@@ -55,6 +56,22 @@ def _gym_env(env_id: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
     return env
 
 
+def _gym_vector_env(env_id: str, num_envs: int, seed: int | None, options: dict[str, Any]) -> EnvBase:
+    """``num_envs`` copies in one gymnasium ``SyncVectorEnv``: one tensordict step for all of them.
+
+    The sub-envs reset themselves (same-step autoreset, the mode TorchRL accepts); TorchRL still runs
+    the transforms' partial reset for them, so ``is_init`` is set and primed states are zero there.
+    """
+    import gymnasium as gym
+
+    vec = gym.vector.SyncVectorEnv([functools.partial(gym.make, env_id, **options)] * num_envs,
+                                   autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    env = GymWrapper(vec)
+    if seed is not None:
+        env.set_seed(seed)
+    return env
+
+
 def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bool = False,
              **options: Any) -> TransformedEnv:
     """Build the TorchRL env called ``name`` (see the module docstring) with the standard transforms."""
@@ -74,6 +91,8 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
             build = functools.partial(_gym_env, name)
         if num_envs == 1:
             base = build(seed, options)
+        elif kind not in ("maze", "pacman") and not parallel:
+            base = _gym_vector_env(name, num_envs, seed, options)
         else:
             fns = [functools.partial(build, None if seed is None else seed + i, options) for i in range(num_envs)]
             base = (ParallelEnv if parallel else SerialEnv)(num_envs, fns)
