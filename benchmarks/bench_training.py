@@ -20,6 +20,7 @@ from pathlib import Path
 import torch
 from hydra import compose, initialize_config_dir
 
+from osfd_torchrl.algorithms.q_learning import cast_state
 from osfd_torchrl.models import FAMILIES
 from osfd_torchrl.train import make_collector, make_learner
 from osfd_torchrl.training.builders import build_env
@@ -68,12 +69,8 @@ def bytes_per_transition(family: str, half: bool) -> float:
     collector = make_collector(cfg, learner.policy, 64)
     data = next(iter(collector)).reshape(-1)
     collector.shutdown()
-    keys = [k for k in learner.state_keys]
     if half:
-        for k in keys:
-            for key in (k, ("next", k)):
-                if key in data.keys(True):
-                    data.set(key, data.get(key).half())
+        cast_state(data, learner.state_keys, torch.float16)
     total = sum(t.element_size() * t.numel() for t in data.values(True, True))
     return total / data.numel()
 

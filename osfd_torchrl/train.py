@@ -48,8 +48,7 @@ def make_learner(cfg: DictConfig, env):
         raise ConfigError(f"algo={cfg.algo.name} needs a discrete action space; env {cfg.env.label} has "
                           f"{type(spec).__name__} actions (use algo=ppo)")
     net = build_model(cfg.model, obs_shape, spec.shape[-1])
-    state_keys = [k for k in net.in_keys if k not in ("observation", "is_init")] if family != "drqn" else \
-        [k for k in net.in_keys if k.endswith(("_h", "_c"))]
+    state_keys = [k for k in net.in_keys if k not in ("observation", "is_init")]  # LIF or LSTM state
     return make_q_learner(cfg.algo, net, spec, state_keys, family)
 
 
@@ -154,7 +153,6 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         if cfg.checkpoint.interval else None
     start = time.time() - counters["wall_time"]
     snapshots: dict[int, dict[str, torch.Tensor]] = {}
-    last = None
     for data in collector:
         if counters["frames"] >= total:
             break
@@ -169,7 +167,6 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                 window[k].append(out[k])
         collector.update_policy_weights_()
         bar.update(data.numel())
-        last = data
         if counters["frames"] >= next_log or counters["frames"] >= total:
             counters["wall_time"] = time.time() - start
             row = {"frames": counters["frames"], "updates": learner.updates, "episodes": counters["episodes"],
@@ -209,7 +206,6 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     collector.shutdown()
     counters["wall_time"] = time.time() - start
     save_checkpoint(ckpt_path, learner, counters, cfg)
-    del last
     if snapshots:  # membrane distributions at a few points of training (first, middle, last log rows)
         keep = sorted(snapshots)
         keep = sorted({keep[0], keep[len(keep) // 2], keep[-1]})

@@ -41,6 +41,16 @@ def replay_mode(cfg: DictConfig, family: str) -> str:
     return mode
 
 
+def cast_state(data: TensorDictBase, state_keys: list[str], dtype: torch.dtype) -> TensorDictBase:
+    """Cast the recurrent state, root and ``"next"``, in place (fp16 storage in the replay buffer)."""
+    for k in state_keys:
+        for key in (k, ("next", k)):
+            val = data.get(key, None)
+            if val is not None:
+                data.set(key, val.to(dtype))
+    return data
+
+
 def add_next_action(data: TensorDictBase) -> TensorDictBase:
     """SARSA: ``("next", "action")`` = the action taken at t+1, kept where it exists.
 
@@ -81,21 +91,15 @@ class QLearner:
     def _store(self, data: TensorDictBase) -> None:
         if self.cfg.name == "sarsa":
             data = add_next_action(data)
-        data = (data.reshape(-1) if self.mode == "single" else data).clone(False)
-        if self.cfg.replay.half_state:  # (reshape/clone(False): a new tree, the caller's batch stays float)
-            for k in self.state_keys:
-                for key in (k, ("next", k)):
-                    if key in data.keys(True):
-                        data.set(key, data.get(key).half())
+        data = (data.reshape(-1) if self.mode == "single" else data).clone(False)  # the caller's batch stays
+        if self.cfg.replay.half_state:
+            cast_state(data, self.state_keys, torch.float16)
         self.buffer.extend(data)
 
     def _sample(self) -> TensorDictBase:
         sample = self.buffer.sample()
         if self.cfg.replay.half_state:
-            for k in self.state_keys:
-                for key in (k, ("next", k)):
-                    if key in sample.keys(True):
-                        sample.set(key, sample.get(key).float())
+            cast_state(sample, self.state_keys, torch.float32)
         if self.mode == "single":
             return sample.unsqueeze(-1)
         # slices [S, L]: cut the next-state pass at slice starts and episode starts; burn-in

@@ -6,14 +6,15 @@ import numpy as np
 
 
 def pad_channels(channels: np.ndarray, radius: int, wall_channel: int = 0) -> np.ndarray:
-    """Pad ``[C, H, W]`` by ``radius`` cells on every side; outside the map reads as wall."""
-    padded = np.pad(channels, ((0, 0), (radius, radius), (radius, radius)))
-    if radius:
-        wall = padded[wall_channel]
-        wall[:radius, :] = 1
-        wall[-radius:, :] = 1
-        wall[:, :radius] = 1
-        wall[:, -radius:] = 1
+    """Pad ``[..., C, H, W]`` by ``radius`` cells on every side; outside the map reads as wall."""
+    r = radius
+    padded = np.pad(channels, [(0, 0)] * (channels.ndim - 2) + [(r, r), (r, r)])
+    if r:
+        wall = padded[..., wall_channel, :, :]
+        wall[..., :r, :] = 1
+        wall[..., -r:, :] = 1
+        wall[..., :, :r] = 1
+        wall[..., :, -r:] = 1
     return padded
 
 

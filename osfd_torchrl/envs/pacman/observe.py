@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from ..window import pad_channels
+
 CHANNELS = ("wall", "food", "capsule", "ghost", "scared_ghost", "pacman")
 
 
@@ -42,13 +44,8 @@ def board_channels(walls, food, capsules, pacman, ghost_cells, scared) -> np.nda
 
 def local_window(channels: np.ndarray, pacman: np.ndarray, radius: int) -> np.ndarray:
     """``[B, 6, 2r+1, 2r+1]`` windows centred on Pac-Man; outside the board reads as wall."""
-    r = radius
-    padded = np.pad(channels, ((0, 0), (0, 0), (r, r), (r, r)))
-    padded[:, 0, :r] = 1.0
-    padded[:, 0, -r:] = 1.0
-    padded[:, 0, :, :r] = 1.0
-    padded[:, 0, :, -r:] = 1.0
-    views = sliding_window_view(padded, (2 * r + 1, 2 * r + 1), axis=(2, 3))  # [B, 6, H, W, k, k]
+    padded = pad_channels(channels, radius)
+    views = sliding_window_view(padded, (2 * radius + 1, 2 * radius + 1), axis=(2, 3))  # [B, 6, H, W, k, k]
     return np.ascontiguousarray(views[np.arange(len(pacman)), :, pacman[:, 0], pacman[:, 1]])
 
 
