@@ -12,7 +12,7 @@ PYTHON ?= $(VENV)/bin/python
 TORCH_PIN ?= torch==2.13.0
 STAMP := .installed$(subst /,_,$(PYTHON))
 
-.PHONY: install train test test-all lint bench clean
+.PHONY: install train test test-all lint bench reproduce clean
 
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
@@ -43,3 +43,8 @@ bench: install
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+
+# The reproduction study (issue: paper tables at a CPU-sized budget, ~2 h on 2 cores); report under
+# benchmarks/results/reproduction/. REPRO_ARGS passes options, e.g. REPRO_ARGS="--only maze_dqn".
+reproduce: install
+	$(PYTHON) benchmarks/reproduce.py $(REPRO_ARGS)

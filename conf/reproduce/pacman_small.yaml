@@ -1,0 +1,10 @@
+# @package _global_
+# Paper table 3(a), Pac-Man smallGrid (radius 1).
+defaults:
+  - _dqn
+hydra:
+  sweeper:
+    params:
+      env: smallGrid
+      model: drqn,ann,snn,osfd
+      seed: range(5)

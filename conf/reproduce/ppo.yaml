@@ -1,0 +1,12 @@
+# @package _global_
+# Paper table 2, PPO columns: PPO vs OSFD-PPO on Maze-U, Maze-S and Pac-Man mediumClassic (r=1).
+defaults:
+  - _budget
+total_frames: 8192             # 16 batches of 8 envs x 64 steps
+hydra:
+  sweeper:
+    params:
+      algo: ppo
+      env: u_shape,s_shape,mediumClassic
+      model: ann,osfd
+      seed: range(5)
