@@ -25,11 +25,11 @@ def test_a_claim_our_runs_contradict_is_reported_as_contradicted(tmp_path):
     for seed in range(4):
         make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.1 + 0.01 * seed)
         make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.9 - 0.01 * seed)
-    make_run(tmp_path, "snn0", family="snn", seed=0, ret=0.5)  # one seed: no interval
+    make_run(tmp_path, "drqn0", family="drqn", seed=0, ret=0.5)  # one seed: no interval
     text = comparison_markdown(find_runs(tmp_path))
     paper_osfd = paper_cells()[("maze-u_shape r=1", "dqn-osfd")]
     assert f"| maze-u_shape r=1 | dqn-osfd | 0.115 ± 0.011 (n=4) | {paper_osfd[0]:.3f} ± {paper_osfd[1]:.3f}" in text
     row = next(line for line in text.splitlines() if "dqn-osfd > dqn-ann" in line)
     assert row.endswith("| contradicted |") and "-0.770 [" in row
     assert "1 contradicted" in text
-    assert "too few seeds" in next(line for line in text.splitlines() if "dqn-osfd > dqn-snn" in line)
+    assert "too few seeds" in next(line for line in text.splitlines() if "dqn-osfd > dqn-drqn" in line)
