@@ -7,12 +7,17 @@
 # "torch" requirement with no torch present would pull a multi-GB CUDA build. pyproject.toml keeps a
 # normal range (satisfied by 2.13.0, so nothing more is installed) for users elsewhere.
 
+# MiniWorld renders headless through EGL on Mesa: these Debian packages are installed when the
+# libraries are missing (as root, or through sudo where there is one).
+GL_PACKAGES ?= libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa
+SUDO := $(shell [ "$$(id -u)" = 0 ] || ! command -v sudo >/dev/null || echo sudo)
+
 VENV ?= .venv
 PYTHON ?= $(VENV)/bin/python
 TORCH_PIN ?= torch==2.13.0
 STAMP := .installed$(subst /,_,$(PYTHON))
 
-.PHONY: install train test test-all lint bench reproduce clean
+.PHONY: install gl train test test-all lint bench reproduce clean
 
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
@@ -22,7 +27,12 @@ $(STAMP): pyproject.toml | $(PYTHON)
 	$(PYTHON) -m pip install --quiet -e ".[dev]"
 	touch $@
 
-install: $(STAMP)
+gl:
+	@python3 -c "from ctypes.util import find_library as f; import sys; sys.exit(not all(f(n) for n in ('EGL', 'GL', 'GLU')))" \
+	  || { echo "installing EGL/Mesa for headless MiniWorld: $(GL_PACKAGES)"; \
+	       $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq --no-install-recommends $(GL_PACKAGES); }
+
+install: gl $(STAMP)
 
 train: install
 	$(PYTHON) -m osfd_torchrl.train

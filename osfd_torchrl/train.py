@@ -25,7 +25,7 @@ from torchrl.data import Bounded, OneHot
 from .algorithms import ConfigError, make_ppo_learner, make_q_learner
 from .energy import EnergyMeter
 from .modules.diagnostics import find_cores, spiking_stats
-from .training.builders import build_env, build_model, env_factory
+from .training.builders import build_env, build_model, env_factory, resolve_backbone
 from .training.evaluate import evaluate
 from .training.metrics import MetricsCSV, plot_learning_curve
 
@@ -34,6 +34,7 @@ CHECKPOINT = "checkpoint.pt"
 
 def make_learner(cfg: DictConfig, env):
     """Networks and the TorchRL learner for ``cfg.algo`` on ``env``'s specs."""
+    resolve_backbone(cfg)  # model.backbone=auto: the env's choice (train() resolves it before saving the config)
     obs_shape = env.observation_spec["observation"].shape[env.batch_dims:]
     spec = env.action_spec_unbatched
     family = cfg.model.family
@@ -114,6 +115,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
+    resolve_backbone(cfg)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     (run_dir / "run.json").write_text(json.dumps(run_info(cfg), indent=2))
 

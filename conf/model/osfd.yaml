@@ -1,6 +1,6 @@
 # OSFD: residual membrane carried across steps, leak adapted from consecutive features (eq. 15)
 family: osfd
-backbone: mlp
+backbone: auto                # auto: the env's choice (image for dmlab, mlp otherwise) | mlp | grid | image
 hidden_sizes: [512, 512]
 tau_min: 0.1
 tau_max: 0.9

@@ -6,6 +6,9 @@ Names:
   ``ParallelEnv`` with ``parallel=True``).
 - ``pacman:<layout>`` (``pacman:mediumClassic``, a layout file path after the colon also works):
   the native batched ``PacmanTorchEnv`` with ``batch_size=[num_envs]``.
+- ``dmlab:<level>`` (``dmlab:nav_maze_static``, ...): a MiniWorld stand-in for a DeepMind Lab task
+  (``envs.dmlab``), rendered headless through EGL; images become float ``[C, H, W]`` in [0, 1]
+  (``ToTensorImage``), ``frame_stack=k`` stacks the last k frames along C (``CatFrames``).
 - any other string: a gymnasium id (``CartPole-v1``, ``osfd/Maze-Room-v0``) through ``GymEnv``;
   ``num_envs > 1`` gives one gymnasium ``SyncVectorEnv`` (a ``ParallelEnv`` with ``parallel=True``).
 
@@ -21,6 +24,7 @@ from typing import Any
 import torch
 from torchrl.data import Categorical, Composite
 from torchrl.envs import (
+    CatFrames,
     Compose,
     DoubleToFloat,
     EnvBase,
@@ -28,13 +32,16 @@ from torchrl.envs import (
     GymWrapper,
     InitTracker,
     ParallelEnv,
+    RenameTransform,
     RewardSum,
     SerialEnv,
     StepCounter,
+    ToTensorImage,
     TransformedEnv,
 )
 from torchrl.envs.gym_like import default_info_dict_reader
 
+from .dmlab import LEVEL_NAMES
 from .maze.env import MazeEnv
 from .maze.maps import MAZE_TASKS
 from .pacman.torchrl_env import PacmanTorchEnv
@@ -43,6 +50,19 @@ from .pacman.torchrl_env import PacmanTorchEnv
 def _maze_env(task: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
     env = GymWrapper(MazeEnv(task, **options))
     spec = Composite(success=Categorical(2, (1,), dtype=torch.bool))  # the same key and shape as Pac-Man's
+    env.set_info_dict_reader(default_info_dict_reader(["success"], spec=spec))
+    if seed is not None:
+        env.set_seed(seed)
+    return env
+
+
+def _dmlab_env(level: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
+    import gymnasium as gym
+
+    from .registry import DMLAB_IDS
+
+    env = GymWrapper(gym.make(DMLAB_IDS[level], **options))
+    spec = Composite(success=Categorical(2, (1,), dtype=torch.bool))
     env.set_info_dict_reader(default_info_dict_reader(["success"], spec=spec))
     if seed is not None:
         env.set_seed(seed)
@@ -78,6 +98,9 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
     if int(num_envs) != num_envs or num_envs < 1:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs}")
     kind, _, arg = name.partition(":")
+    frame_stack = int(options.pop("frame_stack", 1) or 1) if kind == "dmlab" else 1
+    if frame_stack < 1:
+        raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
     if kind == "pacman" and arg:
         base: EnvBase = PacmanTorchEnv(arg, num_envs=num_envs, seed=seed, **options)
     else:
@@ -85,18 +108,29 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
             if arg not in MAZE_TASKS:
                 raise ValueError(f"unknown maze task {arg!r}; valid tasks: {', '.join(MAZE_TASKS)}")
             build = functools.partial(_maze_env, arg)
-        elif kind in ("maze", "pacman"):
-            raise ValueError(f"{name!r}: give the task after the colon, e.g. 'maze:u_shape' or 'pacman:mediumClassic'")
+        elif kind == "dmlab" and arg:
+            if arg not in LEVEL_NAMES:
+                raise ValueError(f"unknown dmlab level {arg!r}; valid levels: {', '.join(LEVEL_NAMES)}")
+            build = functools.partial(_dmlab_env, arg)
+        elif kind in ("maze", "pacman", "dmlab"):
+            raise ValueError(f"{name!r}: give the task after the colon, e.g. 'maze:u_shape', 'pacman:mediumClassic' "
+                             "or 'dmlab:nav_maze_static'")
         else:
             build = functools.partial(_gym_env, name)
         if num_envs == 1:
             base = build(seed, options)
-        elif kind not in ("maze", "pacman") and not parallel:
+        elif kind not in ("maze", "pacman", "dmlab") and not parallel:
             base = _gym_vector_env(name, num_envs, seed, options)
         else:
             fns = [functools.partial(build, None if seed is None else seed + i, options) for i in range(num_envs)]
             base = (ParallelEnv if parallel else SerialEnv)(num_envs, fns)
     env = TransformedEnv(base, Compose(InitTracker(), StepCounter(), RewardSum()))
+    if kind == "dmlab":
+        # GymWrapper calls a uint8 image "pixels"; the models read "observation"
+        env.append_transform(RenameTransform(in_keys=["pixels"], out_keys=["observation"]))
+        env.append_transform(ToTensorImage(in_keys=["observation"]))
+        if frame_stack > 1:
+            env.append_transform(CatFrames(frame_stack, dim=-3, in_keys=["observation"]))
     obs_spec = env.observation_spec.get("observation", None)
     if obs_spec is not None and obs_spec.dtype == torch.float64:
         env.append_transform(DoubleToFloat())

@@ -2,17 +2,22 @@
 
     gymnasium.make("osfd/Maze-UShape-v0", radius=2)
     gymnasium.make("osfd/Pacman-mediumClassic-v0", radius=1, noise=0.3)
+    gymnasium.make("osfd/DMLab-NavMazeStatic-v0", obs_size=84)   # MiniWorld, headless EGL
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
+from .dmlab import LEVEL_NAMES
 from .maze.maps import MAZE_TASKS
 from .pacman.layout import LAYOUT_NAMES
 
 MAZE_IDS = {task: "osfd/Maze-" + "".join(p.capitalize() for p in task.split("_")) + "-v0" for task in MAZE_TASKS}
 PACMAN_IDS = {name: f"osfd/Pacman-{name}-v0" for name in LAYOUT_NAMES}
+_LEVEL_CLASSES = {"nav_maze_static": "NavMazeStatic", "nav_maze_random_goal": "NavMazeRandomGoal",
+                  "seekavoid_arena": "SeekAvoidArena", "stairway_to_melon": "StairwayToMelon"}
+DMLAB_IDS = {name: f"osfd/DMLab-{_LEVEL_CLASSES[name]}-v0" for name in LEVEL_NAMES}
 
 
 def register_envs() -> None:
@@ -24,4 +29,8 @@ def register_envs() -> None:
     for name, env_id in PACMAN_IDS.items():
         if env_id not in gym.registry:
             gym.register(env_id, entry_point="osfd_torchrl.envs.pacman.env:PacmanEnv", kwargs={"layout": name},
+                         disable_env_checker=True)
+    for name, env_id in DMLAB_IDS.items():
+        if env_id not in gym.registry:  # the entry point imports MiniWorld (and OpenGL) only when made
+            gym.register(env_id, entry_point=f"osfd_torchrl.envs.dmlab.levels:{_LEVEL_CLASSES[name]}",
                          disable_env_checker=True)

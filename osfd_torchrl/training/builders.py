@@ -29,9 +29,18 @@ def env_kwargs(env_cfg: DictConfig, *, continuous: bool = False) -> tuple[str, d
         opts = dict(radius=env_cfg.radius, noise=env_cfg.noise, ghost_policy=env_cfg.ghost_policy,
                     max_steps=env_cfg.max_steps)
         return f"pacman:{env_cfg.layout}", {**opts, **extra}
+    if env_cfg.kind == "dmlab":
+        opts = dict(obs_size=env_cfg.obs_size, max_steps=env_cfg.max_steps, frame_stack=env_cfg.frame_stack)
+        return f"dmlab:{env_cfg.level}", {**opts, **extra}
     if env_cfg.kind == "gym":
         return env_cfg.id, extra
-    raise ConfigError(f"env.kind must be maze, pacman or gym, got {env_cfg.kind!r}")
+    raise ConfigError(f"env.kind must be maze, pacman, dmlab or gym, got {env_cfg.kind!r}")
+
+
+def resolve_backbone(cfg: DictConfig) -> None:
+    """``model.backbone=auto`` becomes the env's own choice (``env.backbone``; mlp where it names none)."""
+    if cfg.model.get("backbone", "auto") == "auto":
+        cfg.model.backbone = cfg.env.get("backbone", None) or "mlp"
 
 
 def build_env(env_cfg: DictConfig, seed: int, num_envs: int = 1, continuous: bool = False):

@@ -1,0 +1,4 @@
+defaults:
+  - dmlab
+  - _self_
+level: nav_maze_random_goal

@@ -1,0 +1,4 @@
+defaults:
+  - dmlab
+  - _self_
+level: seekavoid_arena

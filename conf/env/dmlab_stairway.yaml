@@ -1,0 +1,4 @@
+defaults:
+  - dmlab
+  - _self_
+level: stairway_to_melon
