@@ -26,7 +26,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 # Most informative first: if the study is cut short, the headline tables are complete.
-SWEEPS = ("maze_dqn", "pacman_radius", "maze_tau", "ppo", "pacman_noise", "pacman_small", "pacman_tau")
+SWEEPS = ("maze_dqn", "pacman_radius", "maze_tau", "ppo", "pacman_noise", "pacman_small", "pacman_tau", "dmlab_ppo")
 
 
 def sweep_params(name: str) -> dict[str, str]:

@@ -34,7 +34,10 @@ TAU = {"maze-s_shape r=1": (0.913, 0.961, 0.935), "maze-u_shape r=1": (0.841, 0.
 TAU_STD = {"pacman-mediumClassic r=1": (4.88, 5.20, 13.45)}
 # Table 2, PPO columns.
 PPO = {"maze-s_shape r=1": (2.374, 0.311, 2.988, 0.012), "maze-u_shape r=1": (1.640, 0.225, 2.031, 0.078),
-       "pacman-mediumClassic r=1": (643.75, 37.12, 695.81, 35.06)}
+       "pacman-mediumClassic r=1": (643.75, 37.12, 695.81, 35.06),
+       # DeepMind Lab rows; ours are the MiniWorld stand-ins (envs.dmlab), not the same tasks or scales
+       "dmlab-nav_maze_random_goal": (23.42, 5.83, 25.77, 3.75), "dmlab-nav_maze_static": (42.81, 18.51, 51.20, 5.91),
+       "dmlab-seekavoid_arena": (65.65, 7.58, 64.88, 2.21), "dmlab-stairway_to_melon": (128.54, 21.92, 142.24, 18.70)}
 # Table 1: energy per decision in µJ (DQN, DRQN, DSQN, OSFD-DQN), the same for every environment.
 PAPER_ENERGY = {"dqn-ann": 2.85, "dqn-drqn": 7.68, "dqn-snn (T=4)": 0.336, "dqn-osfd": 0.084}
 
@@ -58,13 +61,23 @@ def paper_cells() -> dict[tuple[str, str], tuple[float, float | None, str]]:
 
 
 def paper_claims() -> list[tuple[str, str, str]]:
-    """(env, winner per the paper, loser per the paper) for every pairwise ordering the paper reports."""
-    claims = []
+    """(env, the better method per the paper, the other) for each OSFD-vs-baseline pair the paper reports.
+
+    Where the paper has both numbers, the better one is whichever the paper's table puts higher (the
+    paper's OSFD does not win every cell); mediumClassic at r=2 has no DQN numbers in the paper, so there
+    the ordering is the text's general claim that OSFD beats the baselines.
+    """
+    paper = paper_cells()
+    pairs = []
     for env in [f"maze-{t} r=1" for t in MAZE] + list(PACMAN) + ["pacman-mediumClassic r=2"]:
-        claims += [(env, "dqn-osfd", other) for other in ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)")]
+        pairs += [(env, "dqn-osfd", other) for other in ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)")]
     for env in TAU:
-        claims += [(env, "dqn-osfd", f"dqn-osfd_fixed (tau={tau})") for tau in (0.1, 0.5, 0.9)]
-    claims += [(env, "ppo-osfd", "ppo-ann") for env in PPO]
+        pairs += [(env, "dqn-osfd", f"dqn-osfd_fixed (tau={tau})") for tau in (0.1, 0.5, 0.9)]
+    pairs += [(env, "ppo-osfd", "ppo-ann") for env in PPO]
+    claims = []
+    for env, osfd, other in pairs:
+        a, b = paper.get((env, osfd)), paper.get((env, other))
+        claims.append((env, other, osfd) if a and b and b[0] > a[0] else (env, osfd, other))
     return claims
 
 
