@@ -16,6 +16,7 @@ from torchrl.envs.utils import check_env_specs
 
 from osfd_torchrl.envs import DMLAB_IDS, make_env
 from osfd_torchrl.envs.dmlab import levels
+from osfd_torchrl.models import FAMILIES
 from osfd_torchrl.train import train
 
 LEFT, RIGHT, FORWARD = 0, 1, 2
@@ -186,10 +187,10 @@ def test_missing_egl_is_named_with_the_packages_to_install():
     assert "libEGL" in out.stderr and "libegl1" in out.stderr and "apt-get install" in out.stderr
 
 
-@pytest.mark.parametrize("family", ["ann", "osfd"])
-def test_image_ppo_trains_on_a_level_through_the_entry_point(family, tmp_path):
-    cfg = cfg_of("algo=ppo", f"model={family}", "env=dmlab_stairway", "total_frames=100", "eval.max_steps=30",
-                 *FAST, *PPO_FAST)
+@pytest.mark.parametrize("family, stack", [(f, 1) for f in FAMILIES] + [("osfd", 2)])
+def test_image_ppo_trains_every_family_on_a_level_through_the_entry_point(family, stack, tmp_path):
+    cfg = cfg_of("algo=ppo", f"model={family}", "env=dmlab_stairway", f"env.frame_stack={stack}", "total_frames=100",
+                 "eval.max_steps=30", *FAST, *PPO_FAST)
     assert cfg.model.backbone == "auto"
     result = train(cfg, tmp_path)
     assert result["episodes"] == 2 and (tmp_path / "eval.json").exists()
