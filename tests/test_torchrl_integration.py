@@ -177,6 +177,11 @@ def test_ppo_on_spiking_actor_and_critic_starts_with_unit_importance_weights():
     with set_recurrent_mode(True), torch.no_grad():
         lw = actor.get_dist(flat.clone()).log_prob(flat["action"]) - flat["action_log_prob"]
     assert lw.abs().max() < 1e-5
+    # the training code's GAE runs the critic as two plain calls (fused kernel); same advantages
+    plain = data.exclude("advantage", "value_target")
+    with torch.no_grad():
+        GAE(gamma=0.98, lmbda=0.95, value_network=critic, vectorized=True, deactivate_vmap=True)(plain)
+    torch.testing.assert_close(plain["advantage"], steps["advantage"], rtol=1e-5, atol=1e-5)
     (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
     assert actor_net.synapses[0].weight.grad.abs().sum() > 0
 

@@ -101,8 +101,10 @@ def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.
         actor = ProbabilisticActor(actor_net, in_keys=["logits"], spec=action_spec,
                                    distribution_class=OneHotCategorical, return_log_prob=True)
     # TorchRL's LSTMModule branches on data in recurrent mode, so drqn needs GAE's non-vmap path
-    gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, vectorized=True,
-              deactivate_vmap=family == "drqn")
+    # deactivate_vmap: the value net runs as two plain calls (state and next state) instead of under
+    # torch.vmap; the values are the same, but the fused LIF kernel only runs outside vmap (and
+    # TorchRL's LSTMModule cannot run under vmap at all). The core stays vmap-safe (tested).
+    gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic, vectorized=True, deactivate_vmap=True)
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coeff,
                        critic_coeff=cfg.critic_coeff, normalize_advantage=True, loss_critic_type="l2")
     loss.set_keys(value="state_value")
