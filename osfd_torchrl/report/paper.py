@@ -38,6 +38,8 @@ PPO = {"maze-s_shape r=1": (2.374, 0.311, 2.988, 0.012), "maze-u_shape r=1": (1.
        # DeepMind Lab rows; ours are the MiniWorld stand-ins (envs.dmlab), not the same tasks or scales
        "dmlab-nav_maze_random_goal": (23.42, 5.83, 25.77, 3.75), "dmlab-nav_maze_static": (42.81, 18.51, 51.20, 5.91),
        "dmlab-seekavoid_arena": (65.65, 7.58, 64.88, 2.21), "dmlab-stairway_to_melon": (128.54, 21.92, 142.24, 18.70)}
+# Table 1: training time in hours (DQN, DRQN, DSQN, OSFD-DQN).
+PAPER_HOURS = {"pacman-mediumClassic r=1": (5.8, 8.2, 12.6, 3.7), "maze-s_shape r=1": (3.1, 5.9, 9.7, 2.4)}
 # Table 1: energy per decision in µJ (DQN, DRQN, DSQN, OSFD-DQN), the same for every environment.
 PAPER_ENERGY = {"dqn-ann": 2.85, "dqn-drqn": 7.68, "dqn-snn (T=4)": 0.336, "dqn-osfd": 0.084}
 
@@ -141,6 +143,20 @@ def comparison_markdown(runs: list[Run]) -> str:
               f"{tally['contradicted']} contradicted, {tally['not resolved']} not resolved at this budget.", "",
               _table(["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"], claim_rows), ""]
 
+    t_rows = []
+    for env, hours in PAPER_HOURS.items():
+        walls = {m: [r.eval["wall_time"] for r in runs if r.finished and r.env == env and r.method == m
+                     and "wall_time" in r.eval] for m in DQN_METHODS}
+        ann = np.mean(walls["dqn-ann"]) if walls["dqn-ann"] else None
+        for method, h in zip(DQN_METHODS, hours):
+            if walls[method]:
+                w = float(np.mean(walls[method]))
+                ratio = f"{w / ann:.2f}" if ann else "-"
+                t_rows.append([env, method, f"{w:.0f}", ratio, f"{h}", f"{h / hours[0]:.2f}"])
+    if t_rows:
+        parts += ["## Training time (table 1)", "",
+                  "Ours: wall seconds per run at the study's budget, two runs sharing the 2 cores; the paper: hours.",
+                  "", _table(["env", "method", "ours s/run", "ours / ANN", "paper h", "paper / ANN"], t_rows), ""]
     # Energy depends on the input size, so it is averaged per domain (maze, pacman), not over everything.
     energy: dict[tuple[str, str], list[float]] = defaultdict(list)
     for r in runs:
