@@ -238,5 +238,6 @@ def test_every_model_config_builds_its_family():
     for path in sorted(pathlib.Path(__file__).parents[1].joinpath("conf", "model").glob("*.yaml")):
         cfg = yaml.safe_load(path.read_text())
         family, backbone, hidden = cfg.pop("family"), cfg.pop("backbone"), cfg.pop("hidden_sizes")
-        model = make_model(family, (OBS,), 2, backbone=backbone, hidden_sizes=hidden, **cfg)
+        assert backbone == "auto"  # the env's choice (training.builders.resolve_backbone): mlp for vectors
+        model = make_model(family, (OBS,), 2, backbone="mlp", hidden_sizes=hidden, **cfg)
         assert family == path.stem and model is not None
