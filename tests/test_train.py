@@ -147,3 +147,11 @@ def test_vectorized_collection_for_q_learning(tmp_path):
     cfg = cfg_of("algo=sarsa", "model=osfd", "env=cartpole", "total_frames=200", "collector.num_envs=4", *FAST, *Q_FAST)
     train(cfg, tmp_path)
     assert int(rows(tmp_path)[-1]["frames"]) >= 200 and float(rows(tmp_path)[-1]["updates"]) > 0
+
+
+@pytest.mark.parametrize("env, extra", [("env=smallGrid", []), ("env=cartpole", ["collector.num_envs=2"])])
+def test_drqn_slices_train_on_batched_envs(env, extra, tmp_path):
+    """Slices of a batched env ([B, T] batches: Pac-Man's native batch, or several envs) replay fine."""
+    cfg = cfg_of("algo=dqn", "model=drqn", env, "total_frames=300", *FAST, *Q_FAST, *extra)
+    result = train(cfg, tmp_path)
+    assert result["episodes"] == 2 and float(rows(tmp_path)[-1]["updates"]) > 0

@@ -91,7 +91,10 @@ class QLearner:
     def _store(self, data: TensorDictBase) -> None:
         if self.cfg.name == "sarsa":
             data = add_next_action(data)
-        data = (data.reshape(-1) if self.mode == "single" else data).clone(False)  # the caller's batch stays
+        # one flat stream (the caller's batch stays as it is): a batched env's [B, T] rows go in one
+        # after the other; slices still keep to one trajectory, since SliceSampler cuts where
+        # ("collector", "traj_ids") changes and every env's trajectories have their own ids
+        data = data.reshape(-1).clone(False)
         if self.cfg.replay.half_state:
             cast_state(data, self.state_keys, torch.float16)
         self.buffer.extend(data)
