@@ -91,3 +91,15 @@ def test_the_command_line_names_a_bad_directory(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "osfd_torchrl.report", str(tmp_path / "nope")],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "nope: no such directory" in proc.stderr
+
+
+def test_runs_too_short_for_membrane_samples_do_not_break_the_report(tmp_path):
+    import torch
+
+    for seed in range(2):
+        d = make_run(tmp_path, f"osfd{seed}", seed=seed, ret=0.5)
+        torch.save({}, d / "membranes_training.pt")  # no logged point during training
+        torch.save({"core0.lif0": torch.empty(0)}, d / "membranes.pt")
+    report = write_report(tmp_path, tmp_path / "out").read_text()
+    assert "| maze-u_shape r=1 | dqn-osfd | 0.500 ± 0.000 |" in report
+    assert not (tmp_path / "out" / "membranes.png").exists()

@@ -21,6 +21,17 @@ def _plt():
     return plt
 
 
+def _grid(plt, n: int, width: float, height: float, cols: int = 4):
+    """A figure with ``n`` panels in rows of at most ``cols``; returns it and the ``n`` axes in order."""
+    cols = min(n, cols)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    flat = list(axes.flat)
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
+
+
 def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
     """One panel per env; per method the mean over seeds of ``column`` against frames, std shaded."""
     by_env: dict[str, dict[str, list[Run]]] = defaultdict(dict)
@@ -30,8 +41,8 @@ def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
     if not by_env:
         return False
     plt = _plt()
-    fig, axes = plt.subplots(1, len(by_env), figsize=(5 * len(by_env), 3.5), squeeze=False)
-    for ax, (env, methods) in zip(axes[0], sorted(by_env.items())):
+    fig, axes = _grid(plt, len(by_env), 5, 3.5)
+    for ax, (env, methods) in zip(axes, sorted(by_env.items())):
         for method, group in sorted(methods.items()):
             series = [[(row["frames"], row[column]) for row in r.metrics if column in row] for r in group]
             series = [s for s in series if s]
@@ -76,11 +87,13 @@ def sweep_plot(runs: list[Run], key: str, path: Path) -> bool:
 
 def _histogram_panels(panels: dict[str, dict[str, torch.Tensor]], path: Path, xlabel: str) -> bool:
     """One panel per entry, one step histogram per labelled sample, over the samples' 1-99% range."""
+    panels = {name: {k: v for k, v in hists.items() if v.numel()} for name, hists in panels.items()}
+    panels = {name: hists for name, hists in panels.items() if hists}  # runs too short to have samples
     if not panels:
         return False
     plt = _plt()
-    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.2), squeeze=False)
-    for ax, (name, hists) in zip(axes[0], sorted(panels.items())):
+    fig, axes = _grid(plt, len(panels), 5, 3.2)
+    for ax, (name, hists) in zip(axes, sorted(panels.items())):
         allv = torch.cat(list(hists.values()))
         lo, hi = torch.quantile(allv, 0.01).item(), torch.quantile(allv, 0.99).item()
         for label, v in hists.items():
