@@ -66,14 +66,14 @@ def paper_claims() -> list[tuple[str, str, str]]:
     """(env, the better method per the paper, the other) for each OSFD-vs-baseline pair the paper reports.
 
     Where the paper has both numbers, the better one is whichever the paper's table puts higher (the
-    paper's OSFD does not win every cell); mediumClassic at r=2 has no DQN numbers in the paper, so there
-    the ordering is the text's general claim that OSFD beats the baselines.
+    paper's OSFD does not win every cell); mediumClassic at r=2 (DQN) and the room's tau ablation have no
+    numbers in the paper, so there the ordering is the text's general claim.
     """
     paper = paper_cells()
     pairs = []
     for env in [f"maze-{t} r=1" for t in MAZE] + list(PACMAN) + ["pacman-mediumClassic r=2"]:
         pairs += [(env, "dqn-osfd", other) for other in ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)")]
-    for env in TAU:
+    for env in [*TAU, "maze-room r=1"]:  # room: not in table 3(b); the text says adaptive beats every fixed tau
         pairs += [(env, "dqn-osfd", f"dqn-osfd_fixed (tau={tau})") for tau in (0.1, 0.5, 0.9)]
     pairs += [(env, "ppo-osfd", "ppo-ann") for env in PPO]
     claims = []
