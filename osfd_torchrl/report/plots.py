@@ -49,7 +49,8 @@ def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
             grid = np.array(sorted({f for s in series for f, _ in s}))
             ys = np.array([np.interp(grid, *zip(*s)) for s in series])
             mean, std = ys.mean(0), ys.std(0)
-            ax.plot(grid, mean, label=f"{method} (n={len(series)})")
+            marker = "o" if len(grid) < 4 else None  # a run with one or two logged points still shows
+            ax.plot(grid, mean, marker=marker, label=f"{method} (n={len(series)})")
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
         ax.set_title(env)
         ax.set_xlabel("frames")
