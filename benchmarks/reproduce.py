@@ -96,7 +96,8 @@ def main() -> None:
         for name in names:
             run_sweep(name, runs / name, args)
         print(f"[reproduce] all sweeps done in {(time.time() - start) / 60:.1f} min", flush=True)
-    subprocess.run([sys.executable, "-m", "osfd_torchrl.report", str(runs), "--out", args.out], cwd=ROOT, check=True)
+    shown = runs.resolve().relative_to(ROOT) if runs.resolve().is_relative_to(ROOT) else runs  # the report names it
+    subprocess.run([sys.executable, "-m", "osfd_torchrl.report", str(shown), "--out", args.out], cwd=ROOT, check=True)
     from osfd_torchrl.report.paper import write_comparison
 
     path = write_comparison(runs, Path(args.out))
