@@ -100,7 +100,6 @@ def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.
     else:
         actor = ProbabilisticActor(actor_net, in_keys=["logits"], spec=action_spec,
                                    distribution_class=OneHotCategorical, return_log_prob=True)
-    # TorchRL's LSTMModule branches on data in recurrent mode, so drqn needs GAE's non-vmap path
     # deactivate_vmap: the value net runs as two plain calls (state and next state) instead of under
     # torch.vmap; the values are the same, but the fused LIF kernel only runs outside vmap (and
     # TorchRL's LSTMModule cannot run under vmap at all). The core stays vmap-safe (tested).

@@ -47,13 +47,18 @@ from .maze.maps import MAZE_TASKS
 from .pacman.torchrl_env import PacmanTorchEnv
 
 
-def _maze_env(task: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
-    env = GymWrapper(MazeEnv(task, **options))
-    spec = Composite(success=Categorical(2, (1,), dtype=torch.bool))  # the same key and shape as Pac-Man's
+def _with_success(gym_env, seed: int | None) -> EnvBase:
+    """``GymWrapper`` that reads ``info["success"]`` into the tensordict (the key and shape of Pac-Man's)."""
+    env = GymWrapper(gym_env)
+    spec = Composite(success=Categorical(2, (1,), dtype=torch.bool))
     env.set_info_dict_reader(default_info_dict_reader(["success"], spec=spec))
     if seed is not None:
         env.set_seed(seed)
     return env
+
+
+def _maze_env(task: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
+    return _with_success(MazeEnv(task, **options), seed)
 
 
 def _dmlab_env(level: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
@@ -61,12 +66,7 @@ def _dmlab_env(level: str, seed: int | None, options: dict[str, Any]) -> EnvBase
 
     from .registry import DMLAB_IDS
 
-    env = GymWrapper(gym.make(DMLAB_IDS[level], **options))
-    spec = Composite(success=Categorical(2, (1,), dtype=torch.bool))
-    env.set_info_dict_reader(default_info_dict_reader(["success"], spec=spec))
-    if seed is not None:
-        env.set_seed(seed)
-    return env
+    return _with_success(gym.make(DMLAB_IDS[level], **options), seed)
 
 
 def _gym_env(env_id: str, seed: int | None, options: dict[str, Any]) -> EnvBase:

@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from .dmlab import LEVEL_NAMES
+from .dmlab import LEVEL_CLASSES
 from .maze.maps import MAZE_TASKS
 from .pacman.layout import LAYOUT_NAMES
 
 MAZE_IDS = {task: "osfd/Maze-" + "".join(p.capitalize() for p in task.split("_")) + "-v0" for task in MAZE_TASKS}
 PACMAN_IDS = {name: f"osfd/Pacman-{name}-v0" for name in LAYOUT_NAMES}
-_LEVEL_CLASSES = {"nav_maze_static": "NavMazeStatic", "nav_maze_random_goal": "NavMazeRandomGoal",
-                  "seekavoid_arena": "SeekAvoidArena", "stairway_to_melon": "StairwayToMelon"}
-DMLAB_IDS = {name: f"osfd/DMLab-{_LEVEL_CLASSES[name]}-v0" for name in LEVEL_NAMES}
+DMLAB_IDS = {name: f"osfd/DMLab-{cls}-v0" for name, cls in LEVEL_CLASSES.items()}
 
 
 def register_envs() -> None:
@@ -32,5 +30,5 @@ def register_envs() -> None:
                          disable_env_checker=True)
     for name, env_id in DMLAB_IDS.items():
         if env_id not in gym.registry:  # the entry point imports MiniWorld (and OpenGL) only when made
-            gym.register(env_id, entry_point=f"osfd_torchrl.envs.dmlab.levels:{_LEVEL_CLASSES[name]}",
+            gym.register(env_id, entry_point=f"osfd_torchrl.envs.dmlab.levels:{LEVEL_CLASSES[name]}",
                          disable_env_checker=True)

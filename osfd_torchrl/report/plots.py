@@ -21,6 +21,13 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path: Path) -> bool:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
 def _grid(plt, n: int, width: float, height: float, cols: int = 4):
     """A figure with ``n`` panels in rows of at most ``cols``; returns it and the ``n`` axes in order."""
     cols = min(n, cols)
@@ -56,10 +63,7 @@ def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
         ax.set_xlabel("frames")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
+    return _save(plt, fig, path)
 
 
 def sweep_plot(runs: list[Run], key: str, path: Path) -> bool:
@@ -80,10 +84,7 @@ def sweep_plot(runs: list[Run], key: str, path: Path) -> bool:
     ax.set_xlabel(key)
     ax.set_ylabel("final return")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
+    return _save(plt, fig, path)
 
 
 def _histogram_panels(panels: dict[str, dict[str, torch.Tensor]], path: Path, xlabel: str) -> bool:
@@ -103,10 +104,7 @@ def _histogram_panels(panels: dict[str, dict[str, torch.Tensor]], path: Path, xl
         ax.set_title(name, fontsize=9)
         ax.set_xlabel(xlabel)
         ax.legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
+    return _save(plt, fig, path)
 
 
 def membrane_training_plot(runs: list[Run], path: Path) -> bool:

@@ -5,6 +5,9 @@ Importing this package does not import MiniWorld (no OpenGL needed until a level
 
 from .headless import GL_PACKAGES, HeadlessGLError, import_miniworld, missing_gl_libraries
 
-LEVEL_NAMES = ("nav_maze_static", "nav_maze_random_goal", "seekavoid_arena", "stairway_to_melon")
+# level name -> class in ``levels`` (the gymnasium ids are osfd/DMLab-<class>-v0)
+LEVEL_CLASSES = {"nav_maze_static": "NavMazeStatic", "nav_maze_random_goal": "NavMazeRandomGoal",
+                 "seekavoid_arena": "SeekAvoidArena", "stairway_to_melon": "StairwayToMelon"}
+LEVEL_NAMES = tuple(LEVEL_CLASSES)
 
-__all__ = ["GL_PACKAGES", "LEVEL_NAMES", "HeadlessGLError", "import_miniworld", "missing_gl_libraries"]
+__all__ = ["GL_PACKAGES", "LEVEL_CLASSES", "LEVEL_NAMES", "HeadlessGLError", "import_miniworld", "missing_gl_libraries"]

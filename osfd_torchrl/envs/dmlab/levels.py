@@ -203,7 +203,3 @@ class StairwayToMelon(_Level):
 
     def _success(self):
         return self.got_melon
-
-
-LEVELS = {"nav_maze_static": NavMazeStatic, "nav_maze_random_goal": NavMazeRandomGoal,
-          "seekavoid_arena": SeekAvoidArena, "stairway_to_melon": StairwayToMelon}
