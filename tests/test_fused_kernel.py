@@ -93,3 +93,74 @@ def test_vmap_and_custom_surrogates_use_the_reference(monkeypatch):
     assert L.surrogate_kind(lambda x: (x > 0).float()) is None
     with torch.no_grad():
         assert not L.can_fuse(torch.zeros(3, dtype=torch.float64))
+
+
+STACK_FAMILIES = [("qann", {}), ("snn", {"time_steps": 3}), ("osfd_fixed", {"tau": 0.7}), ("osfd", {}),
+                  ("osfd", {"tau_per_channel": True}), ("osfd", {"beta": 2.0, "threshold": 0.6})]
+
+
+def _stack_case(family, opts, batch=6):
+    from tensordict import TensorDict
+
+    from osfd_torchrl import make_model
+
+    torch.manual_seed(5)
+    core = make_model(family, (10,), 3, hidden_sizes=(24, 16), **opts)
+    with torch.no_grad():
+        for name, p in core.named_parameters():
+            if name.endswith("weight"):
+                p.mul_(3.0)  # realistic firing
+    td = TensorDict({"observation": torch.randn(batch, 10),
+                     "is_init": torch.tensor([True, False, False, True, False, False])[:batch, None]}, [batch])
+    for k in core.state_keys:
+        td[k] = torch.randn(batch, *core._state_shapes[k])
+    return core, td
+
+
+STACK_IDS = [f"{f}-{'-'.join(o) or 'default'}" for f, o in STACK_FAMILIES]
+
+
+@pytest.mark.parametrize("family, opts", STACK_FAMILIES, ids=STACK_IDS)
+def test_acting_step_in_one_call_equals_the_layer_by_layer_step(family, opts, monkeypatch):
+    """Without autograd the core's step runs as one C++ call; same outputs and next states, bit for bit."""
+    core, td = _stack_case(family, opts)
+    calls = []
+    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    with torch.no_grad():
+        one_call = core(td.clone())
+    assert calls == ["stack_forward"]
+    calls.clear()
+    layered = core(td.clone())  # grad mode on: the per-layer autograd path
+    assert "stack_forward" not in calls and "lif_forward" in calls
+    for key in [core.out_key, *[("next", k) for k in core.state_keys]]:
+        torch.testing.assert_close(one_call[key], layered[key].detach(), rtol=0, atol=0)
+    monkeypatch.setattr(L, "_FUSED", False)
+    reference = core(td.clone())
+    for key in [core.out_key, *[("next", k) for k in core.state_keys]]:
+        torch.testing.assert_close(one_call[key], reference[key].detach(), rtol=1e-5, atol=1e-5)
+
+
+def test_forward_hooks_on_synapses_still_fire_when_acting(monkeypatch):
+    """A hook (EnergyMeter, diagnostics) sees every synapse call: the one-call step steps aside."""
+    core, td = _stack_case("osfd", {})
+    calls, seen = [], []
+    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    handle = core.synapses[1].register_forward_hook(lambda m, a, out: seen.append(out.shape))
+    with torch.no_grad():
+        core(td)
+    handle.remove()
+    assert seen == [torch.Size([6, 16])] and "stack_forward" not in calls
+    with torch.no_grad():
+        core(td)
+    assert "stack_forward" in calls
+
+
+class _Spy:
+    """Records which kernel entry points run."""
+
+    def __init__(self, ext, calls):
+        self._ext, self._calls = ext, calls
+
+    def __getattr__(self, name):
+        self._calls.append(name)
+        return getattr(self._ext, name)

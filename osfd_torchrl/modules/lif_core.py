@@ -17,12 +17,20 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torch import nn
+from torch.nn.modules.module import _global_forward_hooks, _global_forward_pre_hooks
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import TensorDictPrimer
 from torchrl.modules import recurrent_mode as _global_recurrent_mode
 
 from ..spiking import check_tau_range, get_surrogate
-from ..spiking.layer import LeakConfig, can_fuse, fused_layer_step, reference_layer_step, surrogate_kind
+from ..spiking.layer import (
+    LeakConfig,
+    can_fuse,
+    fused_layer_step,
+    fused_stack_step,
+    reference_layer_step,
+    surrogate_kind,
+)
 from .checks import bad_state_shape_error, check_input_shape, missing_state_error
 from .td_access import fast_get as _get
 from .td_access import fast_set as _set
@@ -120,6 +128,10 @@ class LIFCore(TensorDictModuleBase):
         # plain-tuple view of the submodules: nn.Module attribute lookup costs ~0.4 us a time, which
         # adds up on the batch-1 acting path (parameters still live in self.synapses / self.readout)
         object.__setattr__(self, "_synapse_tuple", tuple(self.synapses))
+        # linear synapses and read-out: an acting step (no autograd) can run as one C++ call
+        self._linear_stack = all(type(m) is nn.Linear for m in self.synapses) and (
+            readout is None or type(readout) is nn.Linear)
+        object.__setattr__(self, "_hooked", (*self.synapses, *([readout] if readout is not None else [])))
         n = len(self.synapses)
         self.membrane_keys = [f"{state_prefix}_v{i}" for i in range(n)] if self.carry else []
         self.feature_keys = [f"{state_prefix}_psi{i}" for i in range(n)] if self.carry and self.adaptive else []
@@ -172,6 +184,9 @@ class LIFCore(TensorDictModuleBase):
         ``init`` (bool ``[N]``, step mode only) marks samples whose episode starts here.
         """
         fused = self._kind is not None and can_fuse(x)
+        if fused and self._linear_stack and not torch.is_grad_enabled() and not self._has_hooks():
+            return fused_stack_step(x, self._synapse_tuple, self.readout, v, psi if self.adaptive else None, init,
+                                    self._groups, self.time_steps, self._leak_cfg)
         cfg, synapses, adaptive = self._leak_cfg, self._synapse_tuple, self.adaptive
         c_in = synapses[0](x)  # direct encoding: the same input current at every time step
         acc = None
@@ -194,6 +209,12 @@ class LIFCore(TensorDictModuleBase):
             acc = acc / self.time_steps
         out = acc if self.readout is None else self.readout(acc)
         return out, v, psi
+
+    def _has_hooks(self) -> bool:
+        """Whether a forward hook watches a synapse or the read-out (the C++ step would skip it)."""
+        if _global_forward_hooks or _global_forward_pre_hooks:
+            return True
+        return any(m._forward_hooks or m._forward_pre_hooks for m in self._hooked)
 
     # ------------------------------------------------------------------ TensorDict plumbing
     def _read_input(self, td: TensorDictBase) -> torch.Tensor:

@@ -28,26 +28,35 @@ inline at::Tensor opt_contig(const c10::optional<at::Tensor>& t) {
 inline const float* fptr(const at::Tensor& t) { return t.defined() ? t.data_ptr<float>() : nullptr; }
 inline const bool* bptr(const at::Tensor& t) { return t.defined() ? t.data_ptr<bool>() : nullptr; }
 
-// dot(a, b), |a|^2, |b|^2 with vector accumulators (GCC/Clang vector extension, plain SSE2).
+// The forward loops are compiled for AVX-512, AVX2 and baseline x86-64 and picked at load time
+// (GCC function multi-versioning), so one cached build stays valid on any x86-64 node.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define OSFD_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define OSFD_CLONES
+#endif
+typedef float v16f __attribute__((vector_size(64)));
 typedef float v4f __attribute__((vector_size(16)));
-inline void sums3(const float* __restrict a, const float* __restrict b, int64_t M, float& dot, float& aa,
-                  float& bb) {
-  v4f d0 = {0, 0, 0, 0}, d1 = d0, x0 = d0, x1 = d0, y0 = d0, y1 = d0;
+
+// dot(a, b), |a|^2, |b|^2 with 16-wide vector accumulators (lowered to the target's registers).
+OSFD_CLONES void sums3(const float* __restrict a, const float* __restrict b, int64_t M, float& dot, float& aa,
+                       float& bb) {
+  v16f d = {0}, x = {0}, y = {0};
   int64_t i = 0;
-  for (; i + 8 <= M; i += 8) {
-    v4f a0, a1, b0, b1;
-    __builtin_memcpy(&a0, a + i, 16); __builtin_memcpy(&a1, a + i + 4, 16);
-    __builtin_memcpy(&b0, b + i, 16); __builtin_memcpy(&b1, b + i + 4, 16);
-    d0 += a0 * b0; d1 += a1 * b1; x0 += a0 * a0; x1 += a1 * a1; y0 += b0 * b0; y1 += b1 * b1;
+  for (; i + 16 <= M; i += 16) {
+    v16f av, bv;
+    __builtin_memcpy(&av, a + i, 64); __builtin_memcpy(&bv, b + i, 64);
+    d += av * bv; x += av * av; y += bv * bv;
   }
-  const v4f d = d0 + d1, x = x0 + x1, y = y0 + y1;
-  dot += d[0] + d[1] + d[2] + d[3]; aa += x[0] + x[1] + x[2] + x[3]; bb += y[0] + y[1] + y[2] + y[3];
-  for (; i < M; ++i) { dot += a[i] * b[i]; aa += a[i] * a[i]; bb += b[i] * b[i]; }
+  float ds = 0.f, xs = 0.f, ys = 0.f;
+  for (int k = 0; k < 16; ++k) { ds += d[k]; xs += x[k]; ys += y[k]; }
+  for (; i < M; ++i) { ds += a[i] * b[i]; xs += a[i] * a[i]; ys += b[i] * b[i]; }
+  dot += ds; aa += xs; bb += ys;
 }
 
 // u = te * v + c (v may be null: u = c); s = u > th; v_next = u - th * s. Branch-free.
-inline void charge_fire(const float* __restrict c, const float* __restrict v, float te, float th,
-                        float* __restrict s, float* __restrict vn, int64_t M) {
+OSFD_CLONES void charge_fire(const float* __restrict c, const float* __restrict v, float te, float th,
+                             float* __restrict s, float* __restrict vn, int64_t M) {
   if (v) {
     for (int64_t i = 0; i < M; ++i) {
       const float u = te * v[i] + c[i];
@@ -62,6 +71,39 @@ inline void charge_fire(const float* __restrict c, const float* __restrict v, fl
     }
   }
 }
+
+struct Leak {
+  float tau_fixed, tmin, trange, beta, th;
+  bool adaptive;
+};
+
+// One layer step on raw [N, G, M] buffers; stats (tau, cos, |c|^2, |psi|^2 per group) only where
+// the backward needs them (st may be null).
+void layer_forward(const float* cp, const float* vp, const float* pp, const bool* ip, int64_t N, int64_t G,
+                   int64_t M, const Leak& L, float* sp, float* vnp, float* st) {
+  for (int64_t n = 0; n < N; ++n) {
+    const float k = (ip && ip[n]) ? 0.f : 1.f;
+    for (int64_t g = 0; g < G; ++g) {
+      const int64_t off = (n * G + g) * M;
+      const float* cb = cp + off;
+      float tau = L.tau_fixed, cosv = 0.f, cc = 0.f, ppn = 0.f;
+      if (L.adaptive) {
+        if (pp) {
+          float dot = 0.f;
+          sums3(cb, pp + off, M, dot, cc, ppn);
+          cosv = dot / std::sqrt(std::max(cc * ppn, kCosEps));
+        }
+        tau = L.tmin + L.trange / (1.f + std::exp(-L.beta * cosv * k));
+      }
+      if (st) {
+        float* stg = st + (n * G + g) * 4;
+        stg[0] = tau; stg[1] = cosv; stg[2] = cc; stg[3] = ppn;
+      }
+      charge_fire(cb, vp ? vp + off : nullptr, tau * k, L.th, sp + off, vnp + off, M);
+    }
+  }
+}
+
 // Backward of the charge/fire/reset for one group: du = gs * g'(x) + gv * (1 - th * g'(x)) (or gv when
 // the reset is detached), dc = du, dv = du * te; returns sum(du * v) (the gradient of te).
 // ATan runs on 4-wide vectors; sigmoid needs exp and stays scalar.
@@ -98,39 +140,68 @@ inline float backward_group(const float* __restrict c, const float* __restrict v
 }
 }  // namespace
 
-// Returns {spikes, v_next, stats[N, G, 4] = (tau, cos, |c|^2, |psi|^2)}.
+inline Leak make_leak(double tau_fixed, bool adaptive, double tau_min, double tau_max, double beta,
+                      double threshold) {
+  return Leak{(float)tau_fixed, (float)tau_min, (float)(tau_max - tau_min), (float)beta, (float)threshold, adaptive};
+}
+
+// Returns {spikes, v_next, stats[N, G, 4] = (tau, cos, |c|^2, |psi|^2)} (stats empty unless need_stats).
 std::vector<at::Tensor> lif_forward(const at::Tensor& c_in, const c10::optional<at::Tensor>& v_in,
                                     const c10::optional<at::Tensor>& psi_in, const c10::optional<at::Tensor>& init_in,
                                     int64_t groups, double tau_fixed, bool adaptive, double tau_min,
-                                    double tau_max, double beta, double threshold) {
+                                    double tau_max, double beta, double threshold, bool need_stats) {
   const at::Tensor c = c_in.contiguous(), v = opt_contig(v_in), psi = opt_contig(psi_in), init = opt_contig(init_in);
   const int64_t N = c.size(0), G = groups, M = c.numel() / (N * G);
   auto s = at::empty_like(c), vn = at::empty_like(c);
-  auto stats = at::empty({N, G, 4}, c.options());
-  const float *cp = c.data_ptr<float>(), *vp = fptr(v), *pp = fptr(psi);
-  const bool* ip = bptr(init);
-  float *sp = s.data_ptr<float>(), *vnp = vn.data_ptr<float>(), *st = stats.data_ptr<float>();
-  const float th = (float)threshold, tmin = (float)tau_min, trange = (float)(tau_max - tau_min), b = (float)beta;
-  for (int64_t n = 0; n < N; ++n) {
-    const float k = (ip && ip[n]) ? 0.f : 1.f;
-    for (int64_t g = 0; g < G; ++g) {
-      const int64_t off = (n * G + g) * M;
-      const float* cb = cp + off;
-      float tau = (float)tau_fixed, cosv = 0.f, cc = 0.f, ppn = 0.f;
-      if (adaptive) {
-        if (pp) {
-          float dot = 0.f;
-          sums3(cb, pp + off, M, dot, cc, ppn);
-          cosv = dot / std::sqrt(std::max(cc * ppn, kCosEps));
-        }
-        tau = tmin + trange / (1.f + std::exp(-b * cosv * k));
-      }
-      float* stg = st + (n * G + g) * 4;
-      stg[0] = tau; stg[1] = cosv; stg[2] = cc; stg[3] = ppn;
-      charge_fire(cb, vp ? vp + off : nullptr, tau * k, th, sp + off, vnp + off, M);
-    }
-  }
+  auto stats = need_stats ? at::empty({N, G, 4}, c.options()) : at::Tensor();
+  layer_forward(c.data_ptr<float>(), fptr(v), fptr(psi), bptr(init), N, G, M,
+                make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold), s.data_ptr<float>(),
+                vn.data_ptr<float>(), need_stats ? stats.data_ptr<float>() : nullptr);
   return {s, vn, stats};
+}
+
+// A whole core's acting step (no autograd) for linear synapses: per time step and layer,
+// c = linear(h, W_l, b_l) (at::linear, as nn.Linear computes it), then the layer step; the
+// read-out sees the spike average. v and psi hold one entry per layer (undefined = fresh).
+// Returns {out, v_next per layer, c per layer (the next psi)}.
+std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
+                                      const std::vector<c10::optional<at::Tensor>>& biases,
+                                      const c10::optional<at::Tensor>& readout_w,
+                                      const c10::optional<at::Tensor>& readout_b,
+                                      std::vector<c10::optional<at::Tensor>> v, std::vector<c10::optional<at::Tensor>> psi,
+                                      const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
+                                      int64_t time_steps, double tau_fixed, bool adaptive, double tau_min,
+                                      double tau_max, double beta, double threshold) {
+  const int64_t L = (int64_t)weights.size();
+  const Leak leak = make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold);
+  at::Tensor init = opt_contig(init_in);
+  const at::Tensor c_in = at::linear(x, weights[0], biases[0]).contiguous();
+  at::Tensor acc;
+  std::vector<at::Tensor> vn(L), cs(L);
+  for (int64_t t = 0; t < time_steps; ++t) {
+    at::Tensor h;
+    for (int64_t l = 0; l < L; ++l) {
+      const at::Tensor c = l == 0 ? c_in : at::linear(h, weights[l], biases[l]).contiguous();
+      const at::Tensor vl = opt_contig(v[l]), pl = adaptive ? opt_contig(psi[l]) : at::Tensor();
+      const int64_t N = c.size(0), G = groups[l], M = c.numel() / (N * G);
+      at::Tensor s = at::empty_like(c);
+      vn[l] = at::empty_like(c);
+      layer_forward(c.data_ptr<float>(), fptr(vl), fptr(pl), bptr(init), N, G, M, leak, s.data_ptr<float>(),
+                    vn[l].data_ptr<float>(), nullptr);
+      cs[l] = c;
+      h = s;
+    }
+    for (int64_t l = 0; l < L; ++l) { v[l] = vn[l]; psi[l] = cs[l]; }
+    init = at::Tensor();
+    acc = t == 0 ? h : acc.add_(h);
+  }
+  if (time_steps > 1) acc.div_((double)time_steps);
+  std::vector<at::Tensor> out;
+  out.reserve(1 + 2 * L);
+  out.push_back(readout_w.has_value() && readout_w->defined() ? at::linear(acc, *readout_w, readout_b) : acc);
+  for (int64_t l = 0; l < L; ++l) out.push_back(vn[l]);
+  for (int64_t l = 0; l < L; ++l) out.push_back(cs[l]);
+  return out;
 }
 
 // Returns {d_current, d_v, d_psi} (undefined tensors where not needed).
@@ -189,5 +260,6 @@ std::vector<at::Tensor> lif_backward(const c10::optional<at::Tensor>& grad_s, co
 
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("lif_forward", &lif_forward, "fused OSFD layer step (forward)");
+  m.def("stack_forward", &stack_forward, "a whole core's acting step (linear synapses, no autograd)");
   m.def("lif_backward", &lif_backward, "fused OSFD layer step (backward)");
 }

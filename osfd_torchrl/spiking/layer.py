@@ -121,7 +121,7 @@ class _FusedLayerStep(torch.autograd.Function):
     @staticmethod
     def forward(ctx, c, v, psi, init, groups, cfg: LeakConfig, kind: int, alpha: float):
         s, v_next, stats = _EXT.lif_forward(c, v, psi, init, groups, cfg.tau, cfg.adaptive, cfg.tau_min,
-                                            cfg.tau_max, cfg.beta, cfg.threshold)
+                                            cfg.tau_max, cfg.beta, cfg.threshold, True)
         ctx.save_for_backward(c, v, psi, init, stats)
         ctx.groups, ctx.cfg, ctx.kind, ctx.alpha = groups, cfg, kind, alpha
         return s, v_next
@@ -144,8 +144,25 @@ def fused_layer_step(c, v, psi_prev, init, groups: int, cfg: LeakConfig, kind: i
                                     or (psi_prev is not None and psi_prev.requires_grad)):
         return _FusedLayerStep.apply(c, v, psi_prev, init, groups, cfg, kind, alpha)
     s, v_next, _ = _EXT.lif_forward(c, v, psi_prev, init, groups, cfg.tau, cfg.adaptive, cfg.tau_min,
-                                    cfg.tau_max, cfg.beta, cfg.threshold)
+                                    cfg.tau_max, cfg.beta, cfg.threshold, False)
     return s, v_next
+
+
+def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int, cfg: LeakConfig):
+    """A whole core's acting step in one C++ call: linear synapses, no autograd (caller checked).
+
+    Same math as ``LIFCore._decide`` composing ``fused_layer_step`` (``at::linear`` is what
+    ``nn.Linear`` runs); saves the per-layer Python and dispatch overhead of a batch-1 decision.
+    Returns ``(output, v_next per layer, current per layer)``.
+    """
+    params = [m._parameters for m in synapses]
+    head = None if readout is None else readout._parameters
+    res = _EXT.stack_forward(x, [p["weight"] for p in params], [p["bias"] for p in params],
+                             None if head is None else head["weight"], None if head is None else head["bias"],
+                             v, psi if psi is not None else [None] * len(params), init, groups, time_steps,
+                             cfg.tau, cfg.adaptive, cfg.tau_min, cfg.tau_max, cfg.beta, cfg.threshold)
+    n = len(params)
+    return res[0], res[1:1 + n], res[1 + n:]
 
 
 def layer_step(
