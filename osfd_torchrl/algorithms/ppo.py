@@ -25,6 +25,7 @@ from torchrl.modules import OneHotCategorical, ProbabilisticActor, TanhNormal, s
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from .optim import make_adam
 from .q_learning import ConfigError
 
 
@@ -107,6 +108,6 @@ def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coeff,
                        critic_coeff=cfg.critic_coeff, normalize_advantage=True, loss_critic_type="l2")
     loss.set_keys(value="state_value")
-    optim = torch.optim.Adam([{"params": actor.parameters(), "lr": cfg.actor_lr},
-                              {"params": critic.parameters(), "lr": cfg.critic_lr}])
+    optim = make_adam([{"params": list(actor.parameters()), "lr": cfg.actor_lr},
+                       {"params": list(critic.parameters()), "lr": cfg.critic_lr}])
     return PPOLearner(actor, critic, TensorDictSequential(actor, critic), gae, loss, optim, cfg, minibatch)

@@ -2,8 +2,10 @@
 DQNLoss / SARSALoss and a target-network updater. ``QLearner.update(batch)`` is one round of training.
 
 Replay, ``replay.mode``:
-- ``single``: transitions with their stored state (the paper's protocol). A sample ``[N]`` is
-  replayed as ``[N, 1]`` (N length-1 sequences), because TorchRL losses run in recurrent mode.
+- ``single``: transitions with their stored state (the paper's protocol). For a stateful family a
+  sample ``[N]`` is replayed as ``[N, 1]`` (N length-1 sequences), because the losses run the core in
+  recurrent mode; a stateless family replays ``[N]`` as it is.
+The buffer stores only the keys the loss reads (``QLearner.replay_keys``).
 - ``slices``: ``SliceSampler`` sequences ``[S, L]`` (time last); ``("next", "is_init")`` is OR-ed with
   ``"is_init"`` after sampling (DESIGN §2) and the first ``burn_in`` steps of every slice only warm
   the state up (masked out of the loss). ``auto`` picks slices for ``drqn`` (TorchRL's LSTMModule
@@ -22,6 +24,7 @@ from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule, QValueModule
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
+from .optim import make_adam
 from .sarsa_loss import SARSALoss
 
 
@@ -84,6 +87,13 @@ class QLearner:
     updates: int = 0
     _pending: float = 0.0
 
+    def __post_init__(self) -> None:
+        self.trainable = [p for p in self.loss.parameters() if p.requires_grad]
+        keys = list(self.loss.in_keys)
+        if self.mode == "slices":
+            keys.append(("collector", "traj_ids"))
+        self.replay_keys = list(dict.fromkeys(keys))
+
     @property
     def eval_policy(self):
         return self.qnet
@@ -94,7 +104,8 @@ class QLearner:
         # one flat stream (the caller's batch stays as it is): a batched env's [B, T] rows go in one
         # after the other; slices still keep to one trajectory, since SliceSampler cuts where
         # ("collector", "traj_ids") changes and every env's trajectories have their own ids
-        data = data.reshape(-1).clone(False)
+        # only what the loss (and the slice sampler) reads: a third of the keys, a faster sample
+        data = data.reshape(-1).select(*self.replay_keys, strict=False)
         if self.cfg.replay.half_state:
             cast_state(data, self.state_keys, torch.float16)
         self.buffer.extend(data)
@@ -103,8 +114,8 @@ class QLearner:
         sample = self.buffer.sample()
         if self.cfg.replay.half_state:
             cast_state(sample, self.state_keys, torch.float32)
-        if self.mode == "single":
-            return sample.unsqueeze(-1)
+        if self.mode == "single":  # stateless families need no time dim (recurrent mode reads none)
+            return sample.unsqueeze(-1) if self.state_keys else sample
         # slices [S, L]: cut the next-state pass at slice starts and episode starts; burn-in
         sample.set(("next", "is_init"), sample.get(("next", "is_init")) | sample.get("is_init"))
         mask = sample.get(("collector", "mask"), None)
@@ -127,7 +138,7 @@ class QLearner:
             loss = self.loss(self._sample())["loss"]
             self.optim.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(self.trainable, self.cfg.max_grad_norm, foreach=True)
             self.optim.step()
             self.updater.step()
             self.updates += 1
@@ -169,7 +180,7 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
         updater = SoftUpdate(loss, tau=cfg.soft_update_tau)
     else:
         raise ConfigError(f"algo.target_update must be hard or soft, got {cfg.target_update!r}")
-    optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+    optim = make_adam(loss.parameters(), lr=cfg.lr)
     if mode == "single":
         buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
     else:

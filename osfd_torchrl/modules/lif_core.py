@@ -138,6 +138,7 @@ class LIFCore(TensorDictModuleBase):
         self.state_keys = self.membrane_keys + self.feature_keys
         self._state_shapes = {k: s for k, s in zip(self.membrane_keys, self.layer_shapes)}
         self._state_shapes.update(zip(self.feature_keys, self.layer_shapes))
+        self._full_state_shapes: dict[torch.Size, list[torch.Size]] = {}
         self.in_keys = [in_key, *self.state_keys] + ([IS_INIT] if self.state_keys else [])
         self.out_keys = [out_key, *[("next", k) for k in self.state_keys]]
 
@@ -226,13 +227,19 @@ class LIFCore(TensorDictModuleBase):
         return x
 
     def _read_states(self, td: TensorDictBase) -> tuple[list, list, torch.Tensor]:
-        nb = td.batch_dims
+        batch = td.batch_size
+        expected = self._full_state_shapes.get(batch)
+        if expected is None:  # whole shapes per batch size: one Size comparison per key per call
+            if len(self._full_state_shapes) > 64:
+                self._full_state_shapes.clear()
+            expected = self._full_state_shapes[batch] = [batch + self._state_shapes[k] for k in self.state_keys]
         values = []
-        for k in self.state_keys:
+        for k, shape in zip(self.state_keys, expected):
             val = td._get_str(k, None)
             if val is None:
                 raise missing_state_error(type(self).__name__, k, self.state_keys)
-            if val.shape[nb:] != self._state_shapes[k]:
+            if val.shape != shape:
+                nb = len(batch)
                 raise bad_state_shape_error(type(self).__name__, k, val.shape[nb:], self._state_shapes[k])
             values.append(val)
         is_init = td._get_str(IS_INIT, None)
