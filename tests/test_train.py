@@ -155,3 +155,45 @@ def test_drqn_slices_train_on_batched_envs(env, extra, tmp_path):
     cfg = cfg_of("algo=dqn", "model=drqn", env, "total_frames=300", *FAST, *Q_FAST, *extra)
     result = train(cfg, tmp_path)
     assert result["episodes"] == 2 and float(rows(tmp_path)[-1]["updates"]) > 0
+
+
+@pytest.mark.parametrize("family, algo, mode", [("ann", "dqn", "single"), ("osfd", "dqn", "single"),
+                                                 ("osfd", "sarsa", "single"), ("drqn", "dqn", "slices")])
+def test_replay_stores_what_the_loss_reads_and_nothing_else(family, algo, mode):
+    from osfd_torchrl.train import make_collector, make_learner
+    from osfd_torchrl.training.builders import build_env
+
+    cfg = cfg_of(f"algo={algo}", f"model={family}", "env=cartpole", *FAST, *Q_FAST)
+    learner = make_learner(cfg, build_env(cfg.env, 0))
+    assert learner.mode == mode
+    collector = make_collector(cfg, learner.policy, 100)
+    for data in collector:
+        learner.update(data, 0)  # frame 0: store only, no gradient step
+    collector.shutdown()
+    stored = set(learner.buffer[:].keys(True, True)) - {"index"}
+    wanted = set(learner.loss.in_keys) | ({("collector", "traj_ids")} if mode == "slices" else set())
+    assert stored == wanted
+    sample = learner._sample()
+    assert sample.batch_dims == (1 if family == "ann" else 2)
+    loss = learner.loss(sample)["loss"]
+    loss.backward()  # the loss finds everything it reads
+
+
+def test_fused_adam_makes_the_same_steps_as_plain_adam():
+    import torch
+
+    from osfd_torchrl.algorithms.optim import make_adam
+
+    torch.manual_seed(0)
+    a, b = torch.nn.Linear(5, 3), torch.nn.Linear(5, 3)
+    b.load_state_dict(a.state_dict())
+    fused, plain = make_adam(a.parameters(), lr=1e-2), torch.optim.Adam(b.parameters(), lr=1e-2)
+    assert fused.defaults["fused"]
+    for _ in range(5):
+        x = torch.randn(8, 5)
+        for net, opt in ((a, fused), (b, plain)):
+            opt.zero_grad()
+            net(x).pow(2).sum().backward()
+            opt.step()
+    for p, q in zip(a.parameters(), b.parameters()):
+        torch.testing.assert_close(p, q, atol=1e-6, rtol=1e-5)
