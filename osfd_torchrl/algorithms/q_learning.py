@@ -101,10 +101,10 @@ class QLearner:
     def _store(self, data: TensorDictBase) -> None:
         if self.cfg.name == "sarsa":
             data = add_next_action(data)
-        # one flat stream (the caller's batch stays as it is): a batched env's [B, T] rows go in one
-        # after the other; slices still keep to one trajectory, since SliceSampler cuts where
-        # ("collector", "traj_ids") changes and every env's trajectories have their own ids
-        # only what the loss (and the slice sampler) reads: a third of the keys, a faster sample
+        # one flat stream of only the keys the loss (and the slice sampler) reads; the caller's batch
+        # stays as it is. A batched env's [B, T] rows go in one after the other; slices still keep to
+        # one trajectory, since SliceSampler cuts where ("collector", "traj_ids") changes and every
+        # env's trajectories have their own ids
         data = data.reshape(-1).select(*self.replay_keys, strict=False)
         if self.cfg.replay.half_state:
             cast_state(data, self.state_keys, torch.float16)

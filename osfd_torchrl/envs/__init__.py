@@ -11,6 +11,5 @@ from .registry import DMLAB_IDS, MAZE_IDS, PACMAN_IDS, register_envs
 
 register_envs()
 
-__all__ = ["DMLAB_IDS", "DMLAB_LEVELS", "LAYOUT_NAMES", "MAZE_IDS", "MAZE_TASKS", "PACMAN_IDS", "MazeEnv", "PacmanEnv",
-           "PacmanTorchEnv",
-           "load_layout", "make_env", "register_envs"]
+__all__ = ["DMLAB_IDS", "DMLAB_LEVELS", "LAYOUT_NAMES", "MAZE_IDS", "MAZE_TASKS", "PACMAN_IDS", "MazeEnv",
+           "PacmanEnv", "PacmanTorchEnv", "load_layout", "make_env", "register_envs"]

@@ -186,8 +186,8 @@ class LIFCore(TensorDictModuleBase):
         """
         fused = self._kind is not None and can_fuse(x)
         if fused and self._linear_stack and not torch.is_grad_enabled() and not self._has_hooks():
-            return fused_stack_step(x, self._synapse_tuple, self.readout, v, psi if self.adaptive else None, init,
-                                    self._groups, self.time_steps, self._leak_cfg)
+            return fused_stack_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
+                                    self.time_steps, self._leak_cfg)
         cfg, synapses, adaptive = self._leak_cfg, self._synapse_tuple, self.adaptive
         c_in = synapses[0](x)  # direct encoding: the same input current at every time step
         acc = None

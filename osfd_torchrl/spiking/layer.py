@@ -14,6 +14,7 @@ import os
 import threading
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import torch
@@ -33,6 +34,11 @@ class LeakConfig:
     tau_max: float = 0.9
     beta: float = 5.0
     detach_reset: bool = False
+
+    @cached_property
+    def kernel_args(self) -> tuple:
+        """The leak arguments of the kernel's forward entry points, in their order."""
+        return (self.tau, self.adaptive, self.tau_min, self.tau_max, self.beta, self.threshold)
 
 
 def reference_layer_step(
@@ -120,8 +126,7 @@ def can_fuse(x: torch.Tensor) -> bool:
 class _FusedLayerStep(torch.autograd.Function):
     @staticmethod
     def forward(ctx, c, v, psi, init, groups, cfg: LeakConfig, kind: int, alpha: float):
-        s, v_next, stats = _EXT.lif_forward(c, v, psi, init, groups, cfg.tau, cfg.adaptive, cfg.tau_min,
-                                            cfg.tau_max, cfg.beta, cfg.threshold, True)
+        s, v_next, stats = _EXT.lif_forward(c, v, psi, init, groups, *cfg.kernel_args, True)
         ctx.save_for_backward(c, v, psi, init, stats)
         ctx.groups, ctx.cfg, ctx.kind, ctx.alpha = groups, cfg, kind, alpha
         return s, v_next
@@ -143,8 +148,7 @@ def fused_layer_step(c, v, psi_prev, init, groups: int, cfg: LeakConfig, kind: i
     if torch.is_grad_enabled() and (c.requires_grad or (v is not None and v.requires_grad)
                                     or (psi_prev is not None and psi_prev.requires_grad)):
         return _FusedLayerStep.apply(c, v, psi_prev, init, groups, cfg, kind, alpha)
-    s, v_next, _ = _EXT.lif_forward(c, v, psi_prev, init, groups, cfg.tau, cfg.adaptive, cfg.tau_min,
-                                    cfg.tau_max, cfg.beta, cfg.threshold, False)
+    s, v_next, _ = _EXT.lif_forward(c, v, psi_prev, init, groups, *cfg.kernel_args, False)
     return s, v_next
 
 
@@ -153,14 +157,14 @@ def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int
 
     Same math as ``LIFCore._decide`` composing ``fused_layer_step`` (``at::linear`` is what
     ``nn.Linear`` runs); saves the per-layer Python and dispatch overhead of a batch-1 decision.
+    ``v`` / ``psi``: one entry per layer, None where fresh (``psi`` is ignored for a fixed leak).
     Returns ``(output, v_next per layer, current per layer)``.
     """
     params = [m._parameters for m in synapses]
     head = None if readout is None else readout._parameters
     res = _EXT.stack_forward(x, [p["weight"] for p in params], [p["bias"] for p in params],
                              None if head is None else head["weight"], None if head is None else head["bias"],
-                             v, psi if psi is not None else [None] * len(params), init, groups, time_steps,
-                             cfg.tau, cfg.adaptive, cfg.tau_min, cfg.tau_max, cfg.beta, cfg.threshold)
+                             v, psi, init, groups, time_steps, *cfg.kernel_args)
     n = len(params)
     return res[0], res[1:1 + n], res[1 + n:]
 
