@@ -89,6 +89,12 @@ class QLearner:
 
     def __post_init__(self) -> None:
         self.trainable = [p for p in self.loss.parameters() if p.requires_grad]
+        # plain values: DictConfig attribute reads cost microseconds each, several per update
+        cfg = self.cfg
+        self.sarsa, self.half_state = cfg.name == "sarsa", bool(cfg.replay.half_state)
+        self.burn_in, self.batch_size = int(cfg.replay.burn_in), int(cfg.batch_size)
+        self.init_random_frames, self.train_every = int(cfg.init_random_frames), float(cfg.train_every)
+        self.max_grad_norm = float(cfg.max_grad_norm)
         keys = list(self.loss.in_keys)
         if self.mode == "slices":
             keys.append(("collector", "traj_ids"))
@@ -99,46 +105,60 @@ class QLearner:
         return self.qnet
 
     def _store(self, data: TensorDictBase) -> None:
-        if self.cfg.name == "sarsa":
+        if self.sarsa:
             data = add_next_action(data)
         # one flat stream of only the keys the loss (and the slice sampler) reads; the caller's batch
         # stays as it is. A batched env's [B, T] rows go in one after the other; slices still keep to
         # one trajectory, since SliceSampler cuts where ("collector", "traj_ids") changes and every
         # env's trajectories have their own ids
         data = data.reshape(-1).select(*self.replay_keys, strict=False)
-        if self.cfg.replay.half_state:
+        if self.half_state:
             cast_state(data, self.state_keys, torch.float16)
         self.buffer.extend(data)
 
-    def _sample(self) -> TensorDictBase:
-        sample = self.buffer.sample()
-        if self.cfg.replay.half_state:
+    def _sample(self, updates: int = 1) -> TensorDictBase:
+        """``updates`` minibatches in one buffer call, stacked on a leading dim when ``updates > 1``.
+
+        Uniform sampling with replacement from a buffer that the updates do not change, so drawing a
+        round's minibatches together is drawing them one by one, without the per-call overhead.
+        """
+        sample = self.buffer.sample(self.buffer.batch_size * updates)
+        if self.half_state:
             cast_state(sample, self.state_keys, torch.float32)
         if self.mode == "single":  # stateless families need no time dim (recurrent mode reads none)
-            return sample.unsqueeze(-1) if self.state_keys else sample
-        # slices [S, L]: cut the next-state pass at slice starts and episode starts; burn-in
-        sample.set(("next", "is_init"), sample.get(("next", "is_init")) | sample.get("is_init"))
-        mask = sample.get(("collector", "mask"), None)
-        burn = torch.ones(sample.shape, dtype=torch.bool)
-        burn[..., : self.cfg.replay.burn_in] = False
-        sample.set(("collector", "mask"), burn if mask is None else mask & burn)
-        return sample
+            sample = sample.unsqueeze(-1) if self.state_keys else sample
+        else:
+            # slices [S, L]: cut the next-state pass at slice starts and episode starts; burn-in
+            sample.set(("next", "is_init"), sample.get(("next", "is_init")) | sample.get("is_init"))
+            mask = sample.get(("collector", "mask"), None)
+            burn = torch.ones(sample.shape, dtype=torch.bool)
+            burn[..., : self.burn_in] = False
+            sample.set(("collector", "mask"), burn if mask is None else mask & burn)
+        return sample if updates == 1 else sample.reshape(updates, -1, *sample.shape[1:])
+
+    def _minibatches(self, updates: int, chunk: int = 64):
+        """``updates`` minibatches, drawn ``chunk`` at a time."""
+        while updates > 0:
+            n = min(updates, chunk)
+            updates -= n
+            yield from ((self._sample(),) if n == 1 else self._sample(n).unbind(0))
 
     def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
         """Store the batch, then the gradient updates its frames pay for (``train_every``)."""
         self._store(data)
         self.explore.step(data.numel())
         out: dict[str, float] = {"epsilon": float(self.explore.eps)}
-        if frames < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
+        if frames < self.init_random_frames or len(self.buffer) < self.batch_size:
             return out
-        self._pending += data.numel() / self.cfg.train_every
+        self._pending += data.numel() / self.train_every
+        updates = int(self._pending)
+        self._pending -= updates
         losses = []
-        while self._pending >= 1:
-            self._pending -= 1
-            loss = self.loss(self._sample())["loss"]
+        for sample in self._minibatches(updates):
+            loss = self.loss(sample)["loss"]
             self.optim.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.trainable, self.cfg.max_grad_norm, foreach=True)
+            torch.nn.utils.clip_grad_norm_(self.trainable, self.max_grad_norm, foreach=True)
             self.optim.step()
             self.updater.step()
             self.updates += 1
