@@ -4,7 +4,9 @@ Single thread, measured in one run, interleaved rounds; each figure is the best 
 disturbed one, as ``timeit`` advises: this shared VM adds +-10-20% noise to single rounds). Acting = one step-mode
 call under ``torch.no_grad()`` on a tensordict that already holds the state keys (as in a
 collector). Training = forward + backward of a ``[batch, 1]`` replay sample in recurrent mode (the
-single-transition DQN path). Ends with machine-readable lines:
+single-transition DQN path). Spiking layers' inputs are mostly zeros, so at batch 64 the acting step
+sums the weights of active inputs instead of a dense matmul where that is cheaper (``OSFD_EVENT=0``
+turns it off); the firing rates the measurement ran at are printed. Ends with machine-readable lines:
 
     ratio osfd/ann batch=1 acting: 1.23
 
@@ -21,6 +23,7 @@ from tensordict import TensorDict
 from torchrl.modules import set_recurrent_mode
 
 from osfd_torchrl import FAMILIES, make_model
+from osfd_torchrl.energy import EnergyMeter
 from osfd_torchrl.modules import LIFCore
 
 LABELS = {"snn": "snn(T=4)"}
@@ -107,6 +110,13 @@ def main() -> None:
                                                                     (64, "acting"), (64, "training")])]
         print(f"{LABELS.get(fam, fam):<12}" + "".join(f"{v:>10.1f} " for v in vals)
               + "  " + "  ".join(f"{r:.2f}x" for r in ratios))
+    print("firing rate per hidden layer at batch 64 (the inputs of the event-driven synapses):")
+    for fam, m in models.items():
+        if isinstance(m, LIFCore):
+            with EnergyMeter(m) as meter, torch.no_grad():  # hooks: runs the layer-by-layer path
+                m(make_td(m, (64,), args.obs))
+            rates = [f"{n['firing_rate']:.0%}" for n in meter.summary()["neurons"].values()]
+            print(f"  {LABELS.get(fam, fam):<11} {' / '.join(rates)}")
     print()
     for fam in FAMILIES:
         if fam == "ann":

@@ -164,3 +164,83 @@ class _Spy:
     def __getattr__(self, name):
         self._calls.append(name)
         return getattr(self._ext, name)
+
+
+# ------------------------------------------------------------------ event-driven synapses
+AUTO, EVENT, DENSE = 0, 1, 2  # synapse_forward modes
+UNKNOWN = -1  # binary: let the kernel look
+
+
+@pytest.mark.parametrize("n, k, o", [(1, 16, 16), (3, 37, 5), (7, 20, 17), (8, 512, 512), (64, 100, 33), (64, 48, 4)])
+@pytest.mark.parametrize("graded", [False, True], ids=["spikes", "graded"])
+@pytest.mark.parametrize("bias", [True, False], ids=["bias", "no-bias"])
+def test_event_driven_synapse_equals_the_dense_linear(n, k, o, graded, bias):
+    """Summing the weight columns of the active inputs is x W^T + b up to float rounding, for any
+    width (tails of 16-wide tiles), all-silent rows and graded inputs (the spike average of T > 1)."""
+    torch.manual_seed(11)
+    lin = torch.nn.Linear(k, o, bias=bias)
+    x = (torch.rand(n, k) < 0.3).float()
+    x[0] = 0.0  # a silent sample
+    if graded:
+        x = x * torch.randint(1, 4, (n, k)).float() / 3
+    ext = L._extension()
+    with torch.no_grad():
+        want = lin(x)
+        for binary in (UNKNOWN, 0 if graded else 1):
+            got = ext.synapse_forward(x, lin.weight, lin.bias, EVENT, binary)
+            torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+        assert torch.equal(ext.synapse_forward(x, lin.weight, lin.bias, DENSE, UNKNOWN), want)
+
+
+def test_synapse_runs_dense_on_dense_input_and_event_driven_on_sparse_spikes():
+    torch.manual_seed(12)
+    lin = torch.nn.Linear(512, 512)
+    ext = L._extension()
+    with torch.no_grad():
+        dense_input = torch.randn(64, 512)
+        assert torch.equal(ext.synapse_forward(dense_input, lin.weight, lin.bias, AUTO, UNKNOWN), lin(dense_input))
+        spikes = (torch.rand(64, 512) < 0.1).float()
+        event = ext.synapse_forward(spikes, lin.weight, lin.bias, EVENT, 1)
+        assert torch.equal(ext.synapse_forward(spikes, lin.weight, lin.bias, AUTO, 1), event)
+        one = spikes[:1]  # batch 1: the transpose would cost more than the dense product
+        assert torch.equal(ext.synapse_forward(one, lin.weight, lin.bias, AUTO, 1), lin(one))
+
+
+@pytest.mark.parametrize("family, opts", [("qann", {}), ("osfd", {}), ("snn", {"time_steps": 3})],
+                         ids=["qann", "osfd", "snn-T3"])
+def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
+    """Batch 64, widths 256 and ~30% firing: the one-call step sums active weights. Output, next
+    membranes and currents equal the all-dense step within float rounding; with events off, bit for
+    bit the layer-by-layer nn.Linear path."""
+    from osfd_torchrl import make_model
+
+    torch.manual_seed(13)
+    core = make_model(family, (10,), 3, hidden_sizes=(256, 256), **opts)
+    with torch.no_grad():
+        for name, p in core.named_parameters():
+            if name.endswith("weight"):
+                p.mul_(3.0)
+    x, init = torch.randn(64, 10), torch.rand(64) < 0.2
+    v = [torch.randn(64, 256) if core.state_keys else None for _ in range(2)]
+    psi = [torch.randn(64, 256) if core.adaptive else None for _ in range(2)]
+
+    def step():
+        out, v_next, currents = L.fused_stack_step(x, core._synapse_tuple, core.readout, v, psi,
+                                                   init if core.state_keys else None, core._groups,
+                                                   core.time_steps, core._leak_cfg)
+        return [out, *v_next, *currents]
+
+    with torch.no_grad():
+        events = step()
+        previous = L.set_event_synapses(False)
+        try:
+            dense = step()
+        finally:
+            L.set_event_synapses(previous)
+    layered = core._decide(x, v, psi, init if core.state_keys else None)  # grad on: per-layer nn.Linear
+    assert not torch.equal(events[-1], dense[-1])  # the second synapse's current: the event-driven sum ran
+    for e, d in zip(events, dense):
+        torch.testing.assert_close(e, d, rtol=1e-5, atol=1e-5)
+    flat = [layered[0], *layered[1], *layered[2]]
+    for d, ref in zip(dense, flat):
+        torch.testing.assert_close(d, ref.detach(), rtol=0, atol=0)

@@ -138,11 +138,193 @@ inline float backward_group(const float* __restrict c, const float* __restrict v
   }
   return dte;
 }
+
+// ------------------------------------------------------------------ event-driven synapse
+// A spiking layer's input is mostly zeros (and its nonzeros mostly ones), so y = b + x W^T sums the
+// weight columns of the active inputs instead of multiplying all of them. nn.Linear keeps W as
+// [O, K]; per call, 16 rows at a time are transposed into an L1-sized [K, 16] tile so that one active
+// input's contribution to 16 outputs is one contiguous vector. Nothing is cached: the weights are
+// read as they are now (optimizers and collectors update them in place, without a version bump).
+typedef int v16i __attribute__((vector_size(64)));
+
+// One butterfly stage of a 16x16 transpose held as 16 row vectors: swaps bit K of the row index
+// with bit K of the column index; after stages 0..3, r[j][i] holds the old r[i][j].
+template <int K>
+inline void transpose_stage(v16f* r) {
+  static const v16i lo[4] = {{0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30},
+                             {0, 1, 16, 17, 4, 5, 20, 21, 8, 9, 24, 25, 12, 13, 28, 29},
+                             {0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27},
+                             {0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23}};
+  static const v16i hi[4] = {{1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31},
+                             {2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31},
+                             {4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31},
+                             {8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31}};
+  constexpr int m = 1 << K;
+  for (int i = 0; i < 16; ++i) {
+    if (i & m) continue;
+    const v16f a = r[i], b = r[i | m];
+    r[i] = __builtin_shuffle(a, b, lo[K]);
+    r[i | m] = __builtin_shuffle(a, b, hi[K]);
+  }
+}
+
+// tile[j * 16 + r] = W[r * K + j] for the first `rows` (<= 16) rows of W; the other rows are zero.
+OSFD_CLONES void transpose_tile(const float* __restrict W, int64_t K, int64_t rows, float* __restrict tile) {
+  int64_t j0 = 0;
+  if (rows == 16) {
+    for (; j0 + 16 <= K; j0 += 16) {
+      v16f r[16];
+      for (int i = 0; i < 16; ++i) __builtin_memcpy(&r[i], W + i * K + j0, 64);
+      transpose_stage<0>(r); transpose_stage<1>(r); transpose_stage<2>(r); transpose_stage<3>(r);
+      for (int i = 0; i < 16; ++i) __builtin_memcpy(tile + (j0 + i) * 16, &r[i], 64);
+    }
+  }
+  for (int64_t j = j0; j < K; ++j)
+    for (int64_t i = 0; i < 16; ++i) tile[j * 16 + i] = i < rows ? W[i * K + j] : 0.f;
+}
+
+// kSetBits.pos[m]: the positions of the set bits of the byte m, ascending (8 KB, zero-padded).
+struct SetBits {
+  alignas(32) int32_t pos[256][8];
+  SetBits() {
+    for (int m = 0; m < 256; ++m) {
+      int k = 0;
+      for (int b = 0; b < 8; ++b)
+        if (m >> b & 1) pos[m][k++] = b;
+      for (; k < 8; ++k) pos[m][k] = 0;
+    }
+  }
+};
+const SetBits kSetBits;
+
+// Bit i of the result is set where byte i of b (0x00 or 0xFF) is set (packs the top bits).
+inline uint32_t byte_mask8(uint64_t b) { return (uint32_t)(((b & 0x8080808080808080ULL) * 0x0002040810204081ULL) >> 56); }
+
+// The column indices of the nonzeros of each row of x [N, K]: row n's are idx[start[n] .. start[n + 1]).
+// Branch-free, 8 columns at a time: a byte mask of the nonzeros picks their positions from a table,
+// all 8 slots are written and the count advances by the mask's popcount (idx needs 8 spare slots).
+OSFD_CLONES void compact_rows(const float* __restrict x, int64_t N, int64_t K, int32_t* __restrict idx,
+                              int64_t* __restrict start) {
+  typedef signed char v16c __attribute__((vector_size(16)));
+  typedef int v8i __attribute__((vector_size(32)));
+  int64_t k = 0;
+  for (int64_t n = 0; n < N; ++n) {
+    start[n] = k;
+    const float* xn = x + n * K;
+    int64_t j0 = 0;
+    for (; j0 + 16 <= K; j0 += 16) {
+      v16f xv;
+      __builtin_memcpy(&xv, xn + j0, 64);
+      const v16c nz = __builtin_convertvector(xv != 0.f, v16c);
+      uint64_t half[2];
+      __builtin_memcpy(half, &nz, 16);
+      for (int h = 0; h < 2; ++h) {
+        const uint32_t m = byte_mask8(half[h]);
+        v8i pos;
+        __builtin_memcpy(&pos, kSetBits.pos[m], 32);
+        const v8i out = pos + (int)(j0 + 8 * h);
+        __builtin_memcpy(idx + k, &out, 32);
+        k += __builtin_popcount(m);
+      }
+    }
+    for (; j0 < K; ++j0) {
+      idx[k] = (int32_t)j0;
+      k += xn[j0] != 0.f;
+    }
+  }
+  start[N] = k;
+}
+
+// Whether every nonzero of x[0..n) is 1.
+OSFD_CLONES bool all_binary(const float* __restrict x, int64_t n) {
+  int64_t graded = 0;
+  for (int64_t i = 0; i < n; ++i) graded += (x[i] != 0.f) & (x[i] != 1.f);
+  return graded == 0;
+}
+
+// y[n, r] = b[r] + sum over row n's nonzeros j of x[n, j] * tile[j][r], for r < rows (<= 16);
+// y points at this tile's first column, rows of y are O apart. BINARY (all nonzeros are 1) skips
+// the multiply.
+template <bool BINARY>
+OSFD_CLONES void accumulate_tile(const float* __restrict tile, const int32_t* __restrict idx,
+                                 const float* __restrict x, int64_t K, const int64_t* __restrict start,
+                                 int64_t N, const float* __restrict bias, int64_t rows, float* __restrict y,
+                                 int64_t O) {
+  v16f b = {0};
+  if (bias) __builtin_memcpy(&b, bias, rows * 4);
+  for (int64_t n = 0; n < N; ++n) {
+    const float* val = x + n * K;
+    v16f a0 = b, a1 = {0}, a2 = {0}, a3 = {0};  // four chains hide the add latency
+    int64_t q = start[n];
+    const int64_t end = start[n + 1];
+    for (; q + 4 <= end; q += 4) {
+      v16f w0, w1, w2, w3;
+      __builtin_memcpy(&w0, tile + (int64_t)idx[q] * 16, 64);
+      __builtin_memcpy(&w1, tile + (int64_t)idx[q + 1] * 16, 64);
+      __builtin_memcpy(&w2, tile + (int64_t)idx[q + 2] * 16, 64);
+      __builtin_memcpy(&w3, tile + (int64_t)idx[q + 3] * 16, 64);
+      if (BINARY) { a0 += w0; a1 += w1; a2 += w2; a3 += w3; }
+      else { a0 += val[idx[q]] * w0; a1 += val[idx[q + 1]] * w1; a2 += val[idx[q + 2]] * w2; a3 += val[idx[q + 3]] * w3; }
+    }
+    for (; q < end; ++q) {
+      v16f w;
+      __builtin_memcpy(&w, tile + (int64_t)idx[q] * 16, 64);
+      if (BINARY) a0 += w; else a0 += val[idx[q]] * w;
+    }
+    a0 = (a0 + a1) + (a2 + a3);
+    __builtin_memcpy(y + n * O, &a0, rows * 4);
+  }
+}
 }  // namespace
 
 inline Leak make_leak(double tau_fixed, bool adaptive, double tau_min, double tau_max, double beta,
                       double threshold) {
   return Leak{(float)tau_fixed, (float)tau_min, (float)(tau_max - tau_min), (float)beta, (float)threshold, adaptive};
+}
+
+
+// Cost model in ns, fitted on the development machine (AVX-512, one thread, K = O = 512, batch 8-64):
+// dense ~ 0.014 per multiply-add + 0.08 per weight streamed; event-driven ~ 0.1 per weight
+// transposed + 0.55 per input (compaction, per-sample work) + 0.34 per (active input, 16 outputs)
+// added (graded inputs: the multiply costs ~30% more). Below 8 samples dense always wins.
+constexpr double kDenseMac = 0.014, kDenseWeight = 0.08, kTranspose = 0.1, kCompact = 0.55, kEventAdd = 0.34;
+constexpr int64_t kEventMinBatch = 8;
+
+// y = linear(x, w, b) for x [N, K]. mode 0: event-driven where the cost model says it is cheaper
+// (x mostly zeros), 1: always event-driven, 2: always at::linear (what nn.Linear runs).
+// binary: 1 where the caller knows every nonzero of x is 1 (spikes), 0 where not, -1: look.
+at::Tensor synapse_forward(const at::Tensor& x_in, const at::Tensor& w_in, const c10::optional<at::Tensor>& b_in,
+                           int64_t mode, int64_t binary_in) {
+  const int64_t N = x_in.size(0), K = x_in.size(1), O = w_in.size(0);
+  if (mode == 2 || (mode == 0 && N < kEventMinBatch)) return at::linear(x_in, w_in, b_in);
+  const int64_t tiles = (O + 15) / 16;
+  const double dense_ns = kDenseMac * N * K * O + kDenseWeight * K * O;
+  const double fixed_ns = kTranspose * K * tiles * 16 + kCompact * N * K;  // paid even with no spike
+  if (mode == 0 && fixed_ns >= dense_ns) return at::linear(x_in, w_in, b_in);
+  const at::Tensor x = x_in.contiguous();
+  const float* xp = x.data_ptr<float>();
+  thread_local std::vector<int32_t> idx;  // scratch kept per thread: no allocation, no zeroing per call
+  thread_local std::vector<int64_t> start;
+  if ((int64_t)idx.size() < N * K + 8) idx.resize(N * K + 8);
+  if ((int64_t)start.size() < N + 1) start.resize(N + 1);
+  compact_rows(xp, N, K, idx.data(), start.data());
+  const bool binary = binary_in < 0 ? all_binary(xp, N * K) : binary_in == 1;
+  if (mode == 0 && fixed_ns + kEventAdd * (binary ? 1.0 : 1.3) * start[N] * tiles >= dense_ns)
+    return at::linear(x_in, w_in, b_in);
+  const at::Tensor w = w_in.contiguous();
+  const at::Tensor b = b_in.has_value() && b_in->defined() ? b_in->contiguous() : at::Tensor();
+  auto y = at::empty({N, O}, x.options());
+  auto tile = at::empty({K * 16}, x.options());  // 64-byte aligned: every tile load is one cache line
+  const float *W = w.data_ptr<float>(), *bp = fptr(b);
+  float *yp = y.data_ptr<float>(), *tp = tile.data_ptr<float>();
+  for (int64_t o0 = 0; o0 < O; o0 += 16) {
+    const int64_t rows = std::min<int64_t>(16, O - o0);
+    transpose_tile(W + o0 * K, K, rows, tp);
+    const float* bo = bp ? bp + o0 : nullptr;
+    if (binary) accumulate_tile<true>(tp, idx.data(), xp, K, start.data(), N, bo, rows, yp + o0, O);
+    else accumulate_tile<false>(tp, idx.data(), xp, K, start.data(), N, bo, rows, yp + o0, O);
+  }
+  return y;
 }
 
 // Returns {spikes, v_next, stats[N, G, 4] = (tau, cos, |c|^2, |psi|^2)} (stats empty unless need_stats).
@@ -161,8 +343,10 @@ std::vector<at::Tensor> lif_forward(const at::Tensor& c_in, const c10::optional<
 }
 
 // A whole core's acting step (no autograd) for linear synapses: per time step and layer,
-// c = linear(h, W_l, b_l) (at::linear, as nn.Linear computes it), then the layer step; the
-// read-out sees the spike average. v and psi hold one entry per layer (undefined = fresh).
+// c = linear(h, W_l, b_l), then the layer step; the read-out sees the spike average. The first
+// synapse (dense input) runs at::linear, as nn.Linear does; the others see spikes and run
+// synapse_forward (event-driven where cheaper, unless event is false). v and psi hold one entry
+// per layer (undefined = fresh).
 // Returns {out, v_next per layer, c per layer (the next psi)}.
 std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
                                       const std::vector<c10::optional<at::Tensor>>& biases,
@@ -171,8 +355,8 @@ std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at:
                                       std::vector<c10::optional<at::Tensor>> v, std::vector<c10::optional<at::Tensor>> psi,
                                       const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
                                       int64_t time_steps, double tau_fixed, bool adaptive, double tau_min,
-                                      double tau_max, double beta, double threshold) {
-  const int64_t L = (int64_t)weights.size();
+                                      double tau_max, double beta, double threshold, bool event) {
+  const int64_t L = (int64_t)weights.size(), mode = event ? 0 : 2;
   const Leak leak = make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold);
   at::Tensor init = opt_contig(init_in);
   const at::Tensor c_in = at::linear(x, weights[0], biases[0]).contiguous();
@@ -181,7 +365,7 @@ std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at:
   for (int64_t t = 0; t < time_steps; ++t) {
     at::Tensor h;
     for (int64_t l = 0; l < L; ++l) {
-      const at::Tensor c = l == 0 ? c_in : at::linear(h, weights[l], biases[l]).contiguous();
+      const at::Tensor c = l == 0 ? c_in : synapse_forward(h, weights[l], biases[l], mode, 1).contiguous();
       const at::Tensor vl = opt_contig(v[l]), pl = adaptive ? opt_contig(psi[l]) : at::Tensor();
       const int64_t N = c.size(0), G = groups[l], M = c.numel() / (N * G);
       at::Tensor s = at::empty_like(c);
@@ -198,7 +382,8 @@ std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at:
   if (time_steps > 1) acc.div_((double)time_steps);
   std::vector<at::Tensor> out;
   out.reserve(1 + 2 * L);
-  out.push_back(readout_w.has_value() && readout_w->defined() ? at::linear(acc, *readout_w, readout_b) : acc);
+  out.push_back(readout_w.has_value() && readout_w->defined() ? synapse_forward(acc, *readout_w, readout_b, mode, time_steps == 1)
+                                                               : acc);
   for (int64_t l = 0; l < L; ++l) out.push_back(vn[l]);
   for (int64_t l = 0; l < L; ++l) out.push_back(cs[l]);
   return out;
@@ -262,4 +447,5 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("lif_forward", &lif_forward, "fused OSFD layer step (forward)");
   m.def("stack_forward", &stack_forward, "a whole core's acting step (linear synapses, no autograd)");
   m.def("lif_backward", &lif_backward, "fused OSFD layer step (backward)");
+  m.def("synapse_forward", &synapse_forward, "linear synapse, event-driven on sparse input (0 auto, 1 event, 2 dense)");
 }

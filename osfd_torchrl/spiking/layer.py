@@ -78,6 +78,7 @@ _EXT = None
 _EXT_FAILED = False
 _LOCK = threading.Lock()
 _FUSED = os.environ.get("OSFD_FUSED", "1") != "0"
+_EVENT = os.environ.get("OSFD_EVENT", "1") != "0"
 _SURROGATE_KIND = {ATan: 0, Sigmoid: 1}
 _is_wrapped = getattr(torch._C._functorch, "is_functorch_wrapped_tensor", None)
 
@@ -86,6 +87,15 @@ def set_fused(enabled: bool) -> bool:
     """Switch the fused kernel on or off for this process; returns the previous setting."""
     global _FUSED
     previous, _FUSED = _FUSED, bool(enabled)
+    return previous
+
+
+def set_event_synapses(enabled: bool) -> bool:
+    """Let the one-call acting step sum the weights of active inputs where that is cheaper than a
+    dense matmul (spiking inputs, batch >= 8); returns the previous setting. Off (or
+    ``OSFD_EVENT=0``): every synapse runs ``at::linear``, bit for bit what the layer-by-layer path gives."""
+    global _EVENT
+    previous, _EVENT = _EVENT, bool(enabled)
     return previous
 
 
@@ -155,8 +165,10 @@ def fused_layer_step(c, v, psi_prev, init, groups: int, cfg: LeakConfig, kind: i
 def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int, cfg: LeakConfig):
     """A whole core's acting step in one C++ call: linear synapses, no autograd (caller checked).
 
-    Same math as ``LIFCore._decide`` composing ``fused_layer_step`` (``at::linear`` is what
-    ``nn.Linear`` runs); saves the per-layer Python and dispatch overhead of a batch-1 decision.
+    Same math as ``LIFCore._decide`` composing ``fused_layer_step``; saves the per-layer Python and
+    dispatch overhead of a batch-1 decision. The first synapse runs ``at::linear`` (what
+    ``nn.Linear`` runs); the ones that see spikes run event-driven where that is cheaper (see
+    ``set_event_synapses``), equal to the dense matmul up to float rounding.
     ``v`` / ``psi``: one entry per layer, None where fresh (``psi`` is ignored for a fixed leak).
     Returns ``(output, v_next per layer, current per layer)``.
     """
@@ -164,7 +176,7 @@ def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int
     head = None if readout is None else readout._parameters
     res = _EXT.stack_forward(x, [p["weight"] for p in params], [p["bias"] for p in params],
                              None if head is None else head["weight"], None if head is None else head["bias"],
-                             v, psi, init, groups, time_steps, *cfg.kernel_args)
+                             v, psi, init, groups, time_steps, *cfg.kernel_args, _EVENT)
     n = len(params)
     return res[0], res[1:1 + n], res[1 + n:]
 
