@@ -1,5 +1,7 @@
 """The fused C++ layer step equals the reference composition, forward and backward."""
 
+import contextlib
+
 import pytest
 import torch
 
@@ -130,7 +132,8 @@ def test_acting_step_in_one_call_equals_the_layer_by_layer_step(family, opts, mo
         one_call = core(td.clone())
     assert calls == ["stack_forward"]
     calls.clear()
-    layered = core(td.clone())  # grad mode on: the per-layer autograd path
+    with _layer_by_layer(core):
+        layered = core(td.clone())
     assert "stack_forward" not in calls and "lif_forward" in calls
     for key in [core.out_key, *[("next", k) for k in core.state_keys]]:
         torch.testing.assert_close(one_call[key], layered[key].detach(), rtol=0, atol=0)
@@ -153,6 +156,16 @@ def test_forward_hooks_on_synapses_still_fire_when_acting(monkeypatch):
     with torch.no_grad():
         core(td)
     assert "stack_forward" in calls
+
+
+@contextlib.contextmanager
+def _layer_by_layer(core):
+    """Run ``core`` layer by layer (nn.Linear, one kernel call per LIF layer) instead of in one call."""
+    object.__setattr__(core, "_linear_stack", False)
+    try:
+        yield core
+    finally:
+        object.__setattr__(core, "_linear_stack", True)
 
 
 class _Spy:
@@ -237,10 +250,93 @@ def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
             dense = step()
         finally:
             L.set_event_synapses(previous)
-    layered = core._decide(x, v, psi, init if core.state_keys else None)  # grad on: per-layer nn.Linear
+    with _layer_by_layer(core):
+        layered = core._decide(x, v, psi, init if core.state_keys else None)
     assert not torch.equal(events[-1], dense[-1])  # the second synapse's current: the event-driven sum ran
     for e, d in zip(events, dense):
         torch.testing.assert_close(e, d, rtol=1e-5, atol=1e-5)
     flat = [layered[0], *layered[1], *layered[2]]
     for d, ref in zip(dense, flat):
         torch.testing.assert_close(d, ref.detach(), rtol=0, atol=0)
+
+
+# ------------------------------------------------------------------ one-node training step
+TRAIN_FAMILIES = [("qann", {}), ("osfd_fixed", {"tau": 0.7}), ("osfd", {}), ("osfd", {"tau_per_channel": True}),
+                  ("osfd", {"beta": 2.0, "threshold": 0.6, "surrogate": "sigmoid"}), ("osfd", {"detach_reset": True})]
+
+
+@pytest.mark.parametrize("family, opts", TRAIN_FAMILIES,
+                         ids=[f"{f}-{'-'.join(o) or 'default'}" for f, o in TRAIN_FAMILIES])
+@pytest.mark.parametrize("layout", ["step", "sequence-T1", "sequence-T3"])
+def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, opts, layout, monkeypatch):
+    """With autograd the core's step is one node (C++ forward and backward); outputs, next states and
+    the gradients of every weight, bias, input and carried state equal the per-layer autograd path."""
+    from tensordict import TensorDict
+    from torchrl.modules import set_recurrent_mode
+
+    from osfd_torchrl import make_model
+
+    torch.manual_seed(14)
+    core = make_model(family, (10,), 3, hidden_sizes=(24, 16), **opts)
+    with torch.no_grad():
+        for name, p in core.named_parameters():
+            if name.endswith("weight"):
+                p.mul_(3.0)
+    batch = [6] if layout == "step" else [2, 1] if layout == "sequence-T1" else [2, 3]
+    td = TensorDict({"observation": torch.randn(*batch, 10).requires_grad_(),
+                     "is_init": torch.rand(*batch, 1) < 0.3}, batch)
+    for k in core.state_keys:
+        td[k] = torch.randn(*batch, *core._state_shapes[k]).requires_grad_()
+    inputs = [td["observation"], *[td[k] for k in core.state_keys]]
+
+    def run(one_node: bool):
+        core.zero_grad()
+        with contextlib.nullcontext() if one_node else _layer_by_layer(core), set_recurrent_mode(layout != "step"):
+            out = core(td.clone(False))
+        nexts = [out["next", k] for k in core.state_keys]
+        loss = (out[core.out_key] ** 2).sum() + sum((t * torch.linspace(-1, 1, t.shape[-1])).sum() for t in nexts
+                                                     if t.requires_grad)
+        grads = torch.autograd.grad(loss, [*core.parameters(), *inputs], allow_unused=True)
+        return [out[core.out_key].detach(), *[t.detach() for t in nexts]], grads
+
+    calls = []
+    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    fused_out, fused_grads = run(True)
+    assert "stack_train_forward" in calls and "stack_backward" in calls and "lif_forward" not in calls
+    calls.clear()
+    layered_out, layered_grads = run(False)
+    assert "stack_train_forward" not in calls and "lif_forward" in calls
+    for a, b in zip(fused_out, layered_out):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    for a, b in zip(fused_grads, layered_grads):
+        if b is None:
+            assert a is None or not a.any()
+        else:
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("grad", [False, True], ids=["acting", "training"])
+@pytest.mark.parametrize("as_params", [False, True], ids=["tensors", "parameters"])
+def test_one_call_steps_use_the_weights_a_functional_call_swaps_in(grad, as_params):
+    """DQNLoss runs the target network by swapping parameters in (TensorDictParams.to_module): the
+    one-call steps read those, not the module's own."""
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictParams
+
+    from osfd_torchrl import make_model
+
+    torch.manual_seed(15)
+    core = make_model("osfd", (10,), 3, hidden_sizes=(24, 16))
+    other = TensorDict.from_module(core).apply(torch.randn_like)
+    if as_params:
+        other = TensorDictParams(other)
+    td = TensorDict({"observation": torch.randn(4, 10), "is_init": torch.zeros(4, 1, dtype=torch.bool)}, [4])
+    for k in core.state_keys:
+        td[k] = torch.randn(4, *core._state_shapes[k])
+    own = core(td.clone())["action_value"]
+    with torch.set_grad_enabled(grad), other.to_module(core):
+        one_call = core(td.clone())["action_value"]
+        with _layer_by_layer(core):
+            layered = core(td.clone())["action_value"]
+    torch.testing.assert_close(one_call, layered, rtol=0, atol=0)
+    assert not torch.allclose(one_call, own)

@@ -28,6 +28,7 @@ from ..spiking.layer import (
     can_fuse,
     fused_layer_step,
     fused_stack_step,
+    fused_stack_train_step,
     reference_layer_step,
     surrogate_kind,
 )
@@ -185,9 +186,13 @@ class LIFCore(TensorDictModuleBase):
         ``init`` (bool ``[N]``, step mode only) marks samples whose episode starts here.
         """
         fused = self._kind is not None and can_fuse(x)
-        if fused and self._linear_stack and not torch.is_grad_enabled() and not self._has_hooks():
-            return fused_stack_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
-                                    self.time_steps, self._leak_cfg)
+        if fused and self._linear_stack and not self._has_hooks():
+            if not torch.is_grad_enabled():
+                return fused_stack_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
+                                        self.time_steps, self._leak_cfg)
+            if self.time_steps == 1:  # one autograd node instead of one per synapse and layer
+                return fused_stack_train_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
+                                              self._leak_cfg, self._kind, self.surrogate.alpha)
         cfg, synapses, adaptive = self._leak_cfg, self._synapse_tuple, self.adaptive
         c_in = synapses[0](x)  # direct encoding: the same input current at every time step
         acc = None
@@ -291,6 +296,8 @@ class LIFCore(TensorDictModuleBase):
             )
         batch = td.batch_size
         T = batch[-1]
+        if T == 1:  # single transitions (the paper's replay): one step, no time loop or stacking
+            return self._forward_one_step_sequence(td, x, v, psi)
         lead = math.prod(batch[:-1])
 
         def seq(t: torch.Tensor, feat: Sequence[int]) -> torch.Tensor:
@@ -326,6 +333,20 @@ class LIFCore(TensorDictModuleBase):
         # constant (semi-gradient); the carry inside the loop above keeps the graph for BPTT.
         v_next = [over_time([step[i] for step in vs]).detach() for i in range(n)]
         psi_next = [over_time([step[i] for step in psis]).detach() for i in range(n)] if self.feature_keys else []
+        self._write_next(td, v_next, psi_next)
+        return td
+
+    def _forward_one_step_sequence(self, td, x, v, psi) -> TensorDictBase:
+        """Sequence mode with T = 1: the stored state is the carry (no reset at is_init)."""
+        batch = td.batch_size
+        nb, n = len(batch), batch.numel()
+        out, v_next, psi_next = self._decide(x.reshape(n, *self.input_shape),
+                                             [t.reshape(n, *t.shape[nb:]) for t in v],
+                                             [None if t is None else t.reshape(n, *t.shape[nb:]) for t in psi], None)
+        _set(td, self.out_key, out.reshape(*batch, *out.shape[1:]))
+        # detached as in the general case below (the target pass reads them as constants)
+        v_next = [t.detach().reshape(*batch, *t.shape[1:]) for t in v_next]
+        psi_next = [t.detach().reshape(*batch, *t.shape[1:]) for t in psi_next] if self.feature_keys else []
         self._write_next(td, v_next, psi_next)
         return td
 

@@ -443,9 +443,103 @@ std::vector<at::Tensor> lif_backward(const c10::optional<at::Tensor>& grad_s, co
   return {dc, dv, dpsi};
 }
 
+
+// A whole core's training step (autograd through one node, time_steps = 1) for linear synapses:
+// the forward is stack_forward's with every synapse on at::linear (what nn.Linear runs) and the
+// backward statistics kept. Returns {out, v_next[L], c[L], spikes[L], stats[L]}.
+std::vector<at::Tensor> stack_train_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
+                                            const std::vector<c10::optional<at::Tensor>>& biases,
+                                            const c10::optional<at::Tensor>& readout_w,
+                                            const c10::optional<at::Tensor>& readout_b,
+                                            const std::vector<c10::optional<at::Tensor>>& v,
+                                            const std::vector<c10::optional<at::Tensor>>& psi,
+                                            const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
+                                            double tau_fixed, bool adaptive, double tau_min, double tau_max,
+                                            double beta, double threshold) {
+  const int64_t L = (int64_t)weights.size();
+  const Leak leak = make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold);
+  const at::Tensor init = opt_contig(init_in);
+  std::vector<at::Tensor> vn(L), cs(L), ss(L), st(L);
+  at::Tensor h = x;
+  for (int64_t l = 0; l < L; ++l) {
+    const at::Tensor c = at::linear(h, weights[l], biases[l]).contiguous();
+    const at::Tensor vl = opt_contig(v[l]), pl = adaptive ? opt_contig(psi[l]) : at::Tensor();
+    const int64_t N = c.size(0), G = groups[l], M = c.numel() / (N * G);
+    ss[l] = at::empty_like(c);
+    vn[l] = at::empty_like(c);
+    st[l] = at::empty({N, G, 4}, c.options());
+    layer_forward(c.data_ptr<float>(), fptr(vl), fptr(pl), bptr(init), N, G, M, leak, ss[l].data_ptr<float>(),
+                  vn[l].data_ptr<float>(), st[l].data_ptr<float>());
+    cs[l] = c;
+    h = ss[l];
+  }
+  std::vector<at::Tensor> out;
+  out.reserve(1 + 4 * L);
+  out.push_back(readout_w.has_value() && readout_w->defined() ? at::linear(h, *readout_w, readout_b) : h);
+  for (auto* group : {&vn, &cs, &ss, &st})
+    for (int64_t l = 0; l < L; ++l) out.push_back((*group)[l]);
+  return out;
+}
+
+// Backward of stack_train_forward. grad_v / grad_c: gradients of the v_next / c outputs (undefined
+// where unused). Returns {dx, dW[L], db[L], dW_readout, db_readout, dv[L], dpsi[L]} (undefined
+// where not needed).
+std::vector<at::Tensor> stack_backward(const c10::optional<at::Tensor>& grad_out,
+                                       const std::vector<c10::optional<at::Tensor>>& grad_v,
+                                       const std::vector<c10::optional<at::Tensor>>& grad_c, const at::Tensor& x,
+                                       const std::vector<at::Tensor>& weights, const c10::optional<at::Tensor>& readout_w,
+                                       const std::vector<c10::optional<at::Tensor>>& v,
+                                       const std::vector<c10::optional<at::Tensor>>& psi,
+                                       const c10::optional<at::Tensor>& init, const std::vector<at::Tensor>& cs,
+                                       const std::vector<at::Tensor>& ss, const std::vector<at::Tensor>& st,
+                                       const std::vector<int64_t>& groups, bool adaptive, double tau_min,
+                                       double tau_max, double beta, double threshold, int64_t kind, double alpha,
+                                       bool detach_reset, bool need_dx, const std::vector<bool>& need_db,
+                                       bool need_dbr, bool need_dv, bool need_dpsi) {
+  const int64_t L = (int64_t)weights.size();
+  const bool has_readout = readout_w.has_value() && readout_w->defined();
+  std::vector<at::Tensor> dW(L), db(L), dv(L), dpsi(L);
+  at::Tensor dWr, dbr, dx, g;  // g: gradient of the current layer's spikes
+  const at::Tensor go = opt_contig(grad_out);
+  if (go.defined()) {
+    if (has_readout) {
+      dWr = at::mm(go.t(), ss[L - 1]);
+      if (need_dbr) dbr = go.sum(0);
+      g = at::mm(go, *readout_w);
+    } else {
+      g = go;
+    }
+  }
+  for (int64_t l = L - 1; l >= 0; --l) {
+    auto grads = lif_backward(g.defined() ? c10::optional<at::Tensor>(g) : c10::nullopt, grad_v[l], cs[l], v[l],
+                              adaptive ? psi[l] : c10::nullopt, init, st[l], groups[l], adaptive, tau_min, tau_max,
+                              beta, threshold, kind, alpha, detach_reset, need_dv && v[l].has_value(),
+                              need_dpsi && adaptive && psi[l].has_value());
+    at::Tensor dc = grads[0];
+    if (grad_c[l].has_value() && grad_c[l]->defined()) dc.add_(*grad_c[l]);
+    dv[l] = grads[1];
+    dpsi[l] = grads[2];
+    const at::Tensor& input = l == 0 ? x : ss[l - 1];
+    dW[l] = at::mm(dc.t(), input);
+    if (need_db[l]) db[l] = dc.sum(0);
+    if (l > 0) g = at::mm(dc, weights[l]);
+    else if (need_dx) dx = at::mm(dc, weights[0]);
+  }
+  std::vector<at::Tensor> out;
+  out.reserve(3 + 4 * L);
+  out.push_back(dx);
+  for (auto* group : {&dW, &db}) for (int64_t l = 0; l < L; ++l) out.push_back((*group)[l]);
+  out.push_back(dWr);
+  out.push_back(dbr);
+  for (auto* group : {&dv, &dpsi}) for (int64_t l = 0; l < L; ++l) out.push_back((*group)[l]);
+  return out;
+}
+
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("lif_forward", &lif_forward, "fused OSFD layer step (forward)");
   m.def("stack_forward", &stack_forward, "a whole core's acting step (linear synapses, no autograd)");
   m.def("lif_backward", &lif_backward, "fused OSFD layer step (backward)");
+  m.def("stack_train_forward", &stack_train_forward, "a whole core's training step (forward, keeps what the backward needs)");
+  m.def("stack_backward", &stack_backward, "backward of stack_train_forward");
   m.def("synapse_forward", &synapse_forward, "linear synapse, event-driven on sparse input (0 auto, 1 event, 2 dense)");
 }
