@@ -179,6 +179,35 @@ def test_replay_stores_what_the_loss_reads_and_nothing_else(family, algo, mode):
     loss.backward()  # the loss finds everything it reads
 
 
+@pytest.mark.parametrize("family, mode", [("ann", "single"), ("osfd", "single"), ("drqn", "slices")])
+def test_a_round_of_updates_draws_its_minibatches_in_one_buffer_call(family, mode):
+    """100 frames at one update per 4 frames: 25 gradient steps, their minibatches drawn together
+    (uniform with replacement from a buffer the steps do not change), each of the configured size."""
+    import torch
+
+    from osfd_torchrl.train import make_collector, make_learner
+    from osfd_torchrl.training.builders import build_env
+
+    cfg = cfg_of("algo=dqn", f"model={family}", "env=cartpole", *FAST, *Q_FAST, "collector.frames_per_batch=100")
+    learner = make_learner(cfg, build_env(cfg.env, 0))
+    collector = make_collector(cfg, learner.policy, 200)
+    batches = list(collector)
+    collector.shutdown()
+    learner.update(batches[0], 0)  # store only
+    draws, steps, seen = [], [], []
+    sample = learner.buffer.sample
+    learner.buffer.sample = lambda n: draws.append(n) or sample(n)
+    step = learner.optim.step
+    learner.optim.step = lambda *a, **k: steps.append(1) or step(*a, **k)
+    loss = learner.loss.forward
+    learner.loss.forward = lambda td: seen.append(td.shape) or loss(td)
+    learner.update(batches[1], 200)
+    assert learner.updates == 25 and len(steps) == 25 and draws == [25 * learner.minibatch_rows]
+    per_step = {"single": torch.Size([16] if family == "ann" else [16, 1]),
+                "slices": torch.Size([learner.minibatch_rows // 8, 8])}[mode]
+    assert seen == [per_step] * 25
+
+
 def test_fused_adam_makes_the_same_steps_as_plain_adam():
     import torch
 

@@ -95,6 +95,8 @@ class QLearner:
         self.burn_in, self.batch_size = int(cfg.replay.burn_in), int(cfg.batch_size)
         self.init_random_frames, self.train_every = int(cfg.init_random_frames), float(cfg.train_every)
         self.max_grad_norm = float(cfg.max_grad_norm)
+        length = int(cfg.replay.slice_len)  # slices: whole slices per minibatch
+        self.minibatch_rows = self.batch_size if self.mode == "single" else max(self.batch_size // length, 1) * length
         keys = list(self.loss.in_keys)
         if self.mode == "slices":
             keys.append(("collector", "traj_ids"))
@@ -122,7 +124,7 @@ class QLearner:
         Uniform sampling with replacement from a buffer that the updates do not change, so drawing a
         round's minibatches together is drawing them one by one, without the per-call overhead.
         """
-        sample = self.buffer.sample(self.buffer.batch_size * updates)
+        sample = self.buffer.sample(self.minibatch_rows * updates)
         if self.half_state:
             cast_state(sample, self.state_keys, torch.float32)
         if self.mode == "single":  # stateless families need no time dim (recurrent mode reads none)
@@ -201,12 +203,12 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
     else:
         raise ConfigError(f"algo.target_update must be hard or soft, got {cfg.target_update!r}")
     optim = make_adam(loss.parameters(), lr=cfg.lr)
+    # minibatch sizes are given per draw (QLearner.minibatch_rows x the round's updates)
     if mode == "single":
-        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size))
     else:
         length = cfg.replay.slice_len
         sampler = SliceSampler(slice_len=length, traj_key=("collector", "traj_ids"), strict_length=False,
                                output_layout="batch_time")
-        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=sampler,
-                                        batch_size=max(cfg.batch_size // length, 1) * length)
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=sampler)
     return QLearner(qnet, policy, explore, loss, updater, optim, buffer, cfg, mode, state_keys)
