@@ -3,8 +3,9 @@
 1. DQN and PPO frames/s of osfd against ann (same widths) on Maze-U-shape: the whole loop of
    ``osfd_torchrl.train`` (collector, replay, loss, optimizer, target update) without evaluation.
 2. Our DQN on CartPole against Stable-Baselines3's DQN with the same network ([64, 64]), buffer
-   (50k), update ratio (one update per 4 frames), batch (32) and learning start (300 frames); ours
-   with one env and with 8 envs in one gymnasium SyncVectorEnv (``collector.num_envs=8``).
+   (50k), update ratio (one update per 4 frames), batch (32) and learning start (300 frames); both
+   with one env and with 8 envs (ours: one gymnasium SyncVectorEnv, ``collector.num_envs=8``;
+   SB3: its DummyVecEnv, two updates per step of the 8 envs).
 3. Replay memory per stored transition for each family, float32 state and float16 state.
 
 Ends with lines such as ``ratio osfd/ann dqn frames/s: 0.91``.
@@ -48,15 +49,18 @@ def loop_rate(cfg, frames: int, warmup: int) -> float:
     return (seen - base) / (time.perf_counter() - start)
 
 
-def sb3_rate(frames: int) -> float | None:
+def sb3_rate(frames: int, num_envs: int = 1) -> float | None:
     try:
-        import gymnasium as gym
         from stable_baselines3 import DQN
+        from stable_baselines3.common.env_util import make_vec_env
     except ImportError:
         return None
-    env = gym.make("CartPole-v1")
+    env = make_vec_env("CartPole-v1", n_envs=num_envs, seed=0)
+    # one update per 4 frames: train_freq counts steps of the vectorized env (num_envs frames each)
+    train_freq, gradient_steps = (4, 1) if num_envs == 1 else (1, num_envs // 4)
     model = DQN("MlpPolicy", env, policy_kwargs={"net_arch": [64, 64]}, buffer_size=50_000, learning_starts=300,
-                batch_size=32, train_freq=4, gradient_steps=1, target_update_interval=100, seed=0, verbose=0)
+                batch_size=32, train_freq=train_freq, gradient_steps=gradient_steps, target_update_interval=100,
+                seed=0, verbose=0)
     model.learn(300)
     start = time.perf_counter()
     model.learn(frames, reset_num_timesteps=False)
@@ -92,11 +96,11 @@ def main() -> None:
     cart = ["algo=dqn", "model=ann", "env=cartpole", "model.hidden_sizes=[64,64]", "logger.progress=false"]
     ours = loop_rate(cfg_of(*cart), args.frames * 2, 400)
     ours_vec = loop_rate(cfg_of(*cart, "collector.num_envs=8"), args.frames * 2, 400)
-    sb3 = sb3_rate(args.frames * 2)
+    sb3, sb3_vec = sb3_rate(args.frames * 2), sb3_rate(args.frames * 2, 8)
     print(f"DQN on CartPole, MLP [64, 64], 1 update / 4 frames, batch 32: ours {ours:.0f} frames/s (one env), "
           f"{ours_vec:.0f} frames/s (collector.num_envs=8, one SyncVectorEnv), "
-          + (f"Stable-Baselines3 {sb3:.0f} frames/s (one env)" if sb3 else "Stable-Baselines3 not installed "
-             "(pip install stable-baselines3 after the CPU torch)"))
+          + (f"Stable-Baselines3 {sb3:.0f} frames/s (one env), {sb3_vec:.0f} frames/s (8 envs)" if sb3
+             else "Stable-Baselines3 not installed (pip install stable-baselines3 after the CPU torch)"))
     print("replay memory per stored transition (bytes), maze r=1 observation 6x3x3, widths 512:")
     mem = {}
     for fam in FAMILIES:
@@ -110,6 +114,7 @@ def main() -> None:
     if sb3:
         print(f"ratio ours/sb3 dqn cartpole frames/s: {ours / sb3:.2f}")
         print(f"ratio ours-8-envs/sb3 dqn cartpole frames/s: {ours_vec / sb3:.2f}")
+        print(f"ratio ours-8-envs/sb3-8-envs dqn cartpole frames/s: {ours_vec / sb3_vec:.2f}")
     print(f"ratio osfd fp16/fp32 replay bytes: {mem['osfd'][1] / mem['osfd'][0]:.2f}")
 
 
