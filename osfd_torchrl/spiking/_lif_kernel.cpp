@@ -342,38 +342,37 @@ std::vector<at::Tensor> lif_forward(const at::Tensor& c_in, const c10::optional<
   return {s, vn, stats};
 }
 
-// A whole core's acting step (no autograd) for linear synapses: per time step and layer,
-// c = linear(h, W_l, b_l), then the layer step; the read-out sees the spike average. The first
-// synapse (dense input) runs at::linear, as nn.Linear does; the others see spikes and run
-// synapse_forward (event-driven where cheaper, unless event is false). v and psi hold one entry
-// per layer (undefined = fresh).
-// Returns {out, v_next per layer, c per layer (the next psi)}.
-std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
-                                      const std::vector<c10::optional<at::Tensor>>& biases,
-                                      const c10::optional<at::Tensor>& readout_w,
-                                      const c10::optional<at::Tensor>& readout_b,
-                                      std::vector<c10::optional<at::Tensor>> v, std::vector<c10::optional<at::Tensor>> psi,
-                                      const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
-                                      int64_t time_steps, double tau_fixed, bool adaptive, double tau_min,
-                                      double tau_max, double beta, double threshold, bool event) {
-  const int64_t L = (int64_t)weights.size(), mode = event ? 0 : 2;
-  const Leak leak = make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold);
+// A whole core's step for linear synapses: per time step and layer, c = linear(h, W_l, b_l), then
+// the layer step; the read-out sees the spike average. The first synapse (dense input) runs
+// at::linear, as nn.Linear does; the others see spikes and run synapse_forward with `mode`. v and
+// psi hold one entry per layer (undefined = fresh). keep (time_steps = 1 only): also return each
+// layer's spikes and backward statistics. Returns {out, v_next[L], c[L] (the next psi)
+// [, spikes[L], stats[L]]}.
+std::vector<at::Tensor> run_stack(const at::Tensor& x, const std::vector<at::Tensor>& weights,
+                                  const std::vector<c10::optional<at::Tensor>>& biases,
+                                  const c10::optional<at::Tensor>& readout_w, const c10::optional<at::Tensor>& readout_b,
+                                  std::vector<c10::optional<at::Tensor>> v, std::vector<c10::optional<at::Tensor>> psi,
+                                  const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
+                                  int64_t time_steps, const Leak& leak, int64_t mode, bool keep) {
+  const int64_t L = (int64_t)weights.size();
+  TORCH_CHECK(!keep || time_steps == 1, "run_stack: keep needs time_steps == 1");
   at::Tensor init = opt_contig(init_in);
   const at::Tensor c_in = at::linear(x, weights[0], biases[0]).contiguous();
   at::Tensor acc;
-  std::vector<at::Tensor> vn(L), cs(L);
+  std::vector<at::Tensor> vn(L), cs(L), ss(L), st(L);
   for (int64_t t = 0; t < time_steps; ++t) {
     at::Tensor h;
     for (int64_t l = 0; l < L; ++l) {
       const at::Tensor c = l == 0 ? c_in : synapse_forward(h, weights[l], biases[l], mode, 1).contiguous();
-      const at::Tensor vl = opt_contig(v[l]), pl = adaptive ? opt_contig(psi[l]) : at::Tensor();
+      const at::Tensor vl = opt_contig(v[l]), pl = leak.adaptive ? opt_contig(psi[l]) : at::Tensor();
       const int64_t N = c.size(0), G = groups[l], M = c.numel() / (N * G);
-      at::Tensor s = at::empty_like(c);
+      ss[l] = at::empty_like(c);
       vn[l] = at::empty_like(c);
-      layer_forward(c.data_ptr<float>(), fptr(vl), fptr(pl), bptr(init), N, G, M, leak, s.data_ptr<float>(),
-                    vn[l].data_ptr<float>(), nullptr);
+      if (keep) st[l] = at::empty({N, G, 4}, c.options());
+      layer_forward(c.data_ptr<float>(), fptr(vl), fptr(pl), bptr(init), N, G, M, leak, ss[l].data_ptr<float>(),
+                    vn[l].data_ptr<float>(), keep ? st[l].data_ptr<float>() : nullptr);
       cs[l] = c;
-      h = s;
+      h = ss[l];
     }
     for (int64_t l = 0; l < L; ++l) { v[l] = vn[l]; psi[l] = cs[l]; }
     init = at::Tensor();
@@ -381,12 +380,29 @@ std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at:
   }
   if (time_steps > 1) acc.div_((double)time_steps);
   std::vector<at::Tensor> out;
-  out.reserve(1 + 2 * L);
-  out.push_back(readout_w.has_value() && readout_w->defined() ? synapse_forward(acc, *readout_w, readout_b, mode, time_steps == 1)
-                                                               : acc);
-  for (int64_t l = 0; l < L; ++l) out.push_back(vn[l]);
-  for (int64_t l = 0; l < L; ++l) out.push_back(cs[l]);
+  out.reserve(1 + 4 * L);
+  const bool has_readout = readout_w.has_value() && readout_w->defined();
+  out.push_back(has_readout ? synapse_forward(acc, *readout_w, readout_b, mode, time_steps == 1) : acc);
+  std::vector<std::vector<at::Tensor>*> groups_out = {&vn, &cs};
+  if (keep) groups_out.insert(groups_out.end(), {&ss, &st});
+  for (auto* group : groups_out)
+    for (int64_t l = 0; l < L; ++l) out.push_back((*group)[l]);
   return out;
+}
+
+// The acting step (no autograd): event-driven synapses where cheaper unless event is false.
+// Returns {out, v_next[L], c[L]}.
+std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
+                                      const std::vector<c10::optional<at::Tensor>>& biases,
+                                      const c10::optional<at::Tensor>& readout_w,
+                                      const c10::optional<at::Tensor>& readout_b,
+                                      const std::vector<c10::optional<at::Tensor>>& v,
+                                      const std::vector<c10::optional<at::Tensor>>& psi,
+                                      const c10::optional<at::Tensor>& init, const std::vector<int64_t>& groups,
+                                      int64_t time_steps, double tau_fixed, bool adaptive, double tau_min,
+                                      double tau_max, double beta, double threshold, bool event) {
+  return run_stack(x, weights, biases, readout_w, readout_b, v, psi, init, groups, time_steps,
+                   make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold), event ? 0 : 2, false);
 }
 
 // Returns {d_current, d_v, d_psi} (undefined tensors where not needed).
@@ -444,41 +460,20 @@ std::vector<at::Tensor> lif_backward(const c10::optional<at::Tensor>& grad_s, co
 }
 
 
-// A whole core's training step (autograd through one node, time_steps = 1) for linear synapses:
-// the forward is stack_forward's with every synapse on at::linear (what nn.Linear runs) and the
-// backward statistics kept. Returns {out, v_next[L], c[L], spikes[L], stats[L]}.
+// A whole core's training step (one autograd node, time_steps = 1) for linear synapses: every
+// synapse on at::linear (what nn.Linear runs), the backward statistics kept.
+// Returns {out, v_next[L], c[L], spikes[L], stats[L]}.
 std::vector<at::Tensor> stack_train_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
                                             const std::vector<c10::optional<at::Tensor>>& biases,
                                             const c10::optional<at::Tensor>& readout_w,
                                             const c10::optional<at::Tensor>& readout_b,
                                             const std::vector<c10::optional<at::Tensor>>& v,
                                             const std::vector<c10::optional<at::Tensor>>& psi,
-                                            const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
+                                            const c10::optional<at::Tensor>& init, const std::vector<int64_t>& groups,
                                             double tau_fixed, bool adaptive, double tau_min, double tau_max,
                                             double beta, double threshold) {
-  const int64_t L = (int64_t)weights.size();
-  const Leak leak = make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold);
-  const at::Tensor init = opt_contig(init_in);
-  std::vector<at::Tensor> vn(L), cs(L), ss(L), st(L);
-  at::Tensor h = x;
-  for (int64_t l = 0; l < L; ++l) {
-    const at::Tensor c = at::linear(h, weights[l], biases[l]).contiguous();
-    const at::Tensor vl = opt_contig(v[l]), pl = adaptive ? opt_contig(psi[l]) : at::Tensor();
-    const int64_t N = c.size(0), G = groups[l], M = c.numel() / (N * G);
-    ss[l] = at::empty_like(c);
-    vn[l] = at::empty_like(c);
-    st[l] = at::empty({N, G, 4}, c.options());
-    layer_forward(c.data_ptr<float>(), fptr(vl), fptr(pl), bptr(init), N, G, M, leak, ss[l].data_ptr<float>(),
-                  vn[l].data_ptr<float>(), st[l].data_ptr<float>());
-    cs[l] = c;
-    h = ss[l];
-  }
-  std::vector<at::Tensor> out;
-  out.reserve(1 + 4 * L);
-  out.push_back(readout_w.has_value() && readout_w->defined() ? at::linear(h, *readout_w, readout_b) : h);
-  for (auto* group : {&vn, &cs, &ss, &st})
-    for (int64_t l = 0; l < L; ++l) out.push_back((*group)[l]);
-  return out;
+  return run_stack(x, weights, biases, readout_w, readout_b, v, psi, init, groups, 1,
+                   make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold), 2, true);
 }
 
 // Backward of stack_train_forward. grad_v / grad_c: gradients of the v_next / c outputs (undefined
