@@ -340,3 +340,29 @@ def test_one_call_steps_use_the_weights_a_functional_call_swaps_in(grad, as_para
             layered = core(td.clone())["action_value"]
     torch.testing.assert_close(one_call, layered, rtol=0, atol=0)
     assert not torch.allclose(one_call, own)
+
+
+def test_a_core_without_read_out_trains_in_one_node_like_layer_by_layer(monkeypatch):
+    """``readout=None``: the output is the last layer's spikes; gradients still match."""
+    from tensordict import TensorDict
+
+    from osfd_torchrl.modules import LIFCore
+
+    torch.manual_seed(16)
+    syn = [torch.nn.Linear(6, 12), torch.nn.Linear(12, 8, bias=False)]
+    core = LIFCore(syn, None, (6,), adaptive=True)
+    td = TensorDict({"observation": torch.randn(5, 6), "is_init": torch.rand(5, 1) < 0.3}, [5])
+    for k in core.state_keys:
+        td[k] = torch.randn(5, *core._state_shapes[k])
+    calls = []
+    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    grads = []
+    for one_node in (True, False):
+        core.zero_grad()
+        with contextlib.nullcontext() if one_node else _layer_by_layer(core):
+            out = core(td.clone())
+        (out[core.out_key] * torch.arange(8.0)).sum().backward()
+        grads.append([p.grad.clone() for p in core.parameters()])
+    assert "stack_train_forward" in calls
+    for a, b in zip(*grads):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)

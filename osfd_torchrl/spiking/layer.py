@@ -212,8 +212,8 @@ class _FusedStackStep(torch.autograd.Function):
         res = _EXT.stack_train_forward(x, w, b, rw, rb, v, psi, init, groups, *cfg.kernel_args)
         out, v_next, cur = res[0], res[1:1 + n], res[1 + n:1 + 2 * n]
         spikes, stats = res[1 + 2 * n:1 + 3 * n], res[1 + 3 * n:1 + 4 * n]
-        ctx.meta, ctx.readout = meta, (rw, rb)
-        optional = (*v, *psi, init)  # saved as placeholders where absent
+        ctx.meta, ctx.has_rb = meta, rb is not None
+        optional = (*v, *psi, init, rw)  # saved as placeholders where absent
         ctx.present = [t is not None for t in optional]
         ctx.save_for_backward(x, *w, *[torch.empty(0) if t is None else t for t in optional], *cur, *spikes, *stats)
         ctx.set_materialize_grads(False)
@@ -222,17 +222,16 @@ class _FusedStackStep(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_out, *grads):
         n, groups, cfg, kind, alpha = ctx.meta
-        saved = ctx.saved_tensors  # x, w[n], v[n], psi[n], init, current[n], spikes[n], stats[n]
+        saved = ctx.saved_tensors  # x, w[n], v[n], psi[n], init, rw, current[n], spikes[n], stats[n]
         x, w = saved[0], list(saved[1:1 + n])
-        optional = [t if present else None for t, present in zip(saved[1 + n:2 + 3 * n], ctx.present)]
-        v, psi, init = optional[:n], optional[n:2 * n], optional[2 * n]
-        cur, spikes, stats = (list(saved[2 + 3 * n + i * n:2 + 3 * n + (i + 1) * n]) for i in range(3))
-        rw, rb = ctx.readout
+        optional = [t if present else None for t, present in zip(saved[1 + n:3 + 3 * n], ctx.present)]
+        v, psi, init, rw = optional[:n], optional[n:2 * n], optional[2 * n], optional[2 * n + 1]
+        cur, spikes, stats = (list(saved[3 + 3 * n + i * n:3 + 3 * n + (i + 1) * n]) for i in range(3))
         need = ctx.needs_input_grad  # (meta, x, w[n], b[n], rw, rb, v[n], psi[n], init)
         res = _EXT.stack_backward(
             grad_out, list(grads[:n]), list(grads[n:2 * n]), x, w, rw, v, psi, init, cur, spikes, stats, groups,
             cfg.adaptive, cfg.tau_min, cfg.tau_max, cfg.beta, cfg.threshold, kind, alpha, cfg.detach_reset,
-            need[1], [need[2 + n + i] for i in range(n)], rb is not None and need[3 + 2 * n],
+            need[1], [need[2 + n + i] for i in range(n)], ctx.has_rb and need[3 + 2 * n],
             any(need[4 + 2 * n:4 + 3 * n]), any(need[4 + 3 * n:4 + 4 * n]),
         )
         dx, dw, db = res[0], res[1:1 + n], res[1 + n:1 + 2 * n]
