@@ -183,7 +183,7 @@ class LIFCore(TensorDictModuleBase):
     ) -> tuple[torch.Tensor, list[torch.Tensor], list[torch.Tensor]]:
         """One decision on a flat batch ``x: [N, *input_shape]``; returns (output, v_next, psi_next).
 
-        ``init`` (bool ``[N]``, step mode only) marks samples whose episode starts here.
+        ``init`` (bool ``[N]`` or ``[N, 1]``, step mode only) marks samples whose episode starts here.
         """
         fused = self._kind is not None and can_fuse(x)
         if fused and self._linear_stack and not self._has_hooks():
@@ -238,6 +238,7 @@ class LIFCore(TensorDictModuleBase):
             if len(self._full_state_shapes) > 64:
                 self._full_state_shapes.clear()
             expected = self._full_state_shapes[batch] = [batch + self._state_shapes[k] for k in self.state_keys]
+            expected.append(batch + (1,))  # is_init, as InitTracker writes it
         values = []
         for k, shape in zip(self.state_keys, expected):
             val = td._get_str(k, None)
@@ -250,6 +251,9 @@ class LIFCore(TensorDictModuleBase):
         is_init = td._get_str(IS_INIT, None)
         if is_init is None:
             raise missing_state_error(type(self).__name__, IS_INIT, self.state_keys)
+        if is_init.shape != expected[-1] and is_init.shape != batch:  # one flag per sample
+            raise ValueError(f"{type(self).__name__}: 'is_init' has shape {tuple(is_init.shape)}, expected "
+                             f"{tuple(expected[-1])} (one flag per sample, as InitTracker writes it)")
         if is_init.dtype != torch.bool:
             is_init = is_init.bool()
         n = len(self.synapses)
@@ -273,7 +277,7 @@ class LIFCore(TensorDictModuleBase):
     def _forward_step(self, td, x, v, psi, is_init) -> TensorDictBase:
         batch = td.batch_size
         if len(batch) == 1:  # the common case: no reshapes
-            out, v_next, psi_next = self._decide(x, v, psi, is_init.reshape(batch[0]))
+            out, v_next, psi_next = self._decide(x, v, psi, is_init)  # [N, 1] as it is: N flags in order
             _set(td, self.out_key, out)
         else:
             nb = len(batch)

@@ -283,11 +283,14 @@ inline Leak make_leak(double tau_fixed, bool adaptive, double tau_min, double ta
 }
 
 
-// Cost model in ns, fitted on the development machine (AVX-512, one thread, K = O = 512, batch 8-64):
-// dense ~ 0.014 per multiply-add + 0.08 per weight streamed; event-driven ~ 0.1 per weight
-// transposed + 0.55 per input (compaction, per-sample work) + 0.34 per (active input, 16 outputs)
-// added (graded inputs: the multiply costs ~30% more). Below 8 samples dense always wins.
-constexpr double kDenseMac = 0.014, kDenseWeight = 0.08, kTranspose = 0.1, kCompact = 0.55, kEventAdd = 0.34;
+// Cost model in ns, fitted on the development machine (AVX-512, one thread, K = 512, O = 4..512,
+// batch 8-64). Dense (at::linear): ~5 us per call + 0.4 per input + 0.014 per multiply-add + 0.08 per
+// weight streamed (skinny outputs pay the per-input term: a 512 -> 4 read-out at batch 64 takes ~16 us).
+// Event-driven: 0.1 per weight transposed + 0.17 per input compacted + 3.6 per (sample, 16-output
+// tile) + 0.34 per (active input, tile) added (graded inputs: the multiply costs ~30% more).
+// Below 8 samples dense always wins (the transpose costs more than the product).
+constexpr double kDenseCall = 5000, kDenseInput = 0.4, kDenseMac = 0.014, kDenseWeight = 0.08;
+constexpr double kTranspose = 0.1, kCompact = 0.17, kSampleTile = 3.6, kEventAdd = 0.34;
 constexpr int64_t kEventMinBatch = 8;
 
 // y = linear(x, w, b) for x [N, K]. mode 0: event-driven where the cost model says it is cheaper
@@ -298,8 +301,8 @@ at::Tensor synapse_forward(const at::Tensor& x_in, const at::Tensor& w_in, const
   const int64_t N = x_in.size(0), K = x_in.size(1), O = w_in.size(0);
   if (mode == 2 || (mode == 0 && N < kEventMinBatch)) return at::linear(x_in, w_in, b_in);
   const int64_t tiles = (O + 15) / 16;
-  const double dense_ns = kDenseMac * N * K * O + kDenseWeight * K * O;
-  const double fixed_ns = kTranspose * K * tiles * 16 + kCompact * N * K;  // paid even with no spike
+  const double dense_ns = kDenseCall + kDenseInput * N * K + kDenseMac * N * K * O + kDenseWeight * K * O;
+  const double fixed_ns = kTranspose * K * tiles * 16 + kCompact * N * K + kSampleTile * N * tiles;  // no spike
   if (mode == 0 && fixed_ns >= dense_ns) return at::linear(x_in, w_in, b_in);
   const at::Tensor x = x_in.contiguous();
   const float* xp = x.data_ptr<float>();

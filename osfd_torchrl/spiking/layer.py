@@ -126,7 +126,7 @@ def surrogate_kind(surrogate: SpikeFn) -> int | None:
 
 def can_fuse(x: torch.Tensor) -> bool:
     """Whether tensors like ``x`` can go through the fused kernel (checked once per forward)."""
-    if not _FUSED or x.device.type != "cpu" or x.dtype != torch.float32:
+    if not _FUSED or not x.is_cpu or x.dtype is not torch.float32:
         return False
     if _is_wrapped is None or _is_wrapped(x) or torch.compiler.is_compiling():
         return False
