@@ -192,6 +192,16 @@ def test_missing_state_keys_say_to_add_the_primer():
         core(td)
 
 
+def test_is_init_of_the_wrong_shape_names_the_shapes():
+    core = make_model("osfd", (OBS,), 2, hidden_sizes=(8,))
+    td = _td(core, (3,))
+    td["is_init"] = torch.zeros(3, 2, dtype=torch.bool)
+    with pytest.raises(ValueError, match=r"'is_init' has shape \(3, 2\), expected \(3, 1\)"):
+        core(td)
+    td["is_init"] = torch.zeros(3, dtype=torch.bool)  # one flag per sample without the trailing dim: fine
+    core(td)
+
+
 @pytest.mark.parametrize("kwargs", [dict(tau_min=0.9, tau_max=0.1), dict(tau_min=-0.1), dict(tau_max=1.5)])
 def test_bad_tau_range_is_rejected(kwargs):
     with pytest.raises(ValueError, match="tau_m"):
