@@ -7,6 +7,7 @@ import torch
 
 from osfd_torchrl.spiking import ATan, Sigmoid
 from osfd_torchrl.spiking import layer as L
+from osfd_torchrl.spiking import stack as S
 
 CASES = [
     # name, feature shape, feature_dims, cfg
@@ -238,18 +239,18 @@ def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
     psi = [torch.randn(64, 256) if core.adaptive else None for _ in range(2)]
 
     def step():
-        out, v_next, currents = L.fused_stack_step(x, core._synapse_tuple, core.readout, v, psi,
+        out, v_next, currents = S.fused_stack_step(x, core._synapse_tuple, core.readout, v, psi,
                                                    init if core.state_keys else None, core._groups,
                                                    core.time_steps, core._leak_cfg)
         return [out, *v_next, *currents]
 
     with torch.no_grad():
         events = step()
-        previous = L.set_event_synapses(False)
+        previous = S.set_event_synapses(False)
         try:
             dense = step()
         finally:
-            L.set_event_synapses(previous)
+            S.set_event_synapses(previous)
     with _layer_by_layer(core):
         layered = core._decide(x, v, psi, init if core.state_keys else None)
     assert not torch.equal(events[-1], dense[-1])  # the second synapse's current: the event-driven sum ran

@@ -23,15 +23,8 @@ from torchrl.envs.transforms import TensorDictPrimer
 from torchrl.modules import recurrent_mode as _global_recurrent_mode
 
 from ..spiking import check_tau_range, get_surrogate
-from ..spiking.layer import (
-    LeakConfig,
-    can_fuse,
-    fused_layer_step,
-    fused_stack_step,
-    fused_stack_train_step,
-    reference_layer_step,
-    surrogate_kind,
-)
+from ..spiking.layer import LeakConfig, can_fuse, fused_layer_step, reference_layer_step, surrogate_kind
+from ..spiking.stack import fused_stack_step, fused_stack_train_step
 from .checks import bad_state_shape_error, check_input_shape, missing_state_error
 from .td_access import fast_get as _get
 from .td_access import fast_set as _set
