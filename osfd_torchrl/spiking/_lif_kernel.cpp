@@ -288,7 +288,10 @@ inline Leak make_leak(double tau_fixed, bool adaptive, double tau_min, double ta
 // weight streamed (skinny outputs pay the per-input term: a 512 -> 4 read-out at batch 64 takes ~16 us).
 // Event-driven: 0.1 per weight transposed + 0.17 per input compacted + 3.6 per (sample, 16-output
 // tile) + 0.34 per (active input, tile) added (graded inputs: the multiply costs ~30% more).
-// Below 8 samples dense always wins (the transpose costs more than the product).
+// Below 8 samples dense always wins (the transpose costs more than the product). Once the lists of
+// active inputs outgrow L1 (> 64 KB: batch 256 at 30%) an add costs ~0.42. With T intra-op threads
+// the dense product speeds up ~1 + 0.7 (T - 1) min(1, N / 64) (measured with 2: 1.2x at batch 16,
+// 1.7x at 64, 1.9x at 256); the event-driven path runs on one.
 constexpr double kDenseCall = 5000, kDenseInput = 0.4, kDenseMac = 0.014, kDenseWeight = 0.08;
 constexpr double kTranspose = 0.1, kCompact = 0.17, kSampleTile = 3.6, kEventAdd = 0.34;
 constexpr int64_t kEventMinBatch = 8;
@@ -301,7 +304,8 @@ at::Tensor synapse_forward(const at::Tensor& x_in, const at::Tensor& w_in, const
   const int64_t N = x_in.size(0), K = x_in.size(1), O = w_in.size(0);
   if (mode == 2 || (mode == 0 && N < kEventMinBatch)) return at::linear(x_in, w_in, b_in);
   const int64_t tiles = (O + 15) / 16;
-  const double dense_ns = kDenseCall + kDenseInput * N * K + kDenseMac * N * K * O + kDenseWeight * K * O;
+  const double threads = 1 + 0.7 * (at::get_num_threads() - 1) * std::min(1.0, N / 64.0);
+  const double dense_ns = kDenseCall + (kDenseInput * N * K + kDenseMac * N * K * O + kDenseWeight * K * O) / threads;
   const double fixed_ns = kTranspose * K * tiles * 16 + kCompact * N * K + kSampleTile * N * tiles;  // no spike
   if (mode == 0 && fixed_ns >= dense_ns) return at::linear(x_in, w_in, b_in);
   const at::Tensor x = x_in.contiguous();
@@ -312,7 +316,8 @@ at::Tensor synapse_forward(const at::Tensor& x_in, const at::Tensor& w_in, const
   if ((int64_t)start.size() < N + 1) start.resize(N + 1);
   compact_rows(xp, N, K, idx.data(), start.data());
   const bool binary = binary_in < 0 ? all_binary(xp, N * K) : binary_in == 1;
-  if (mode == 0 && fixed_ns + kEventAdd * (binary ? 1.0 : 1.3) * start[N] * tiles >= dense_ns)
+  const double add = (start[N] * (int64_t)sizeof(int32_t) > 65536 ? 0.42 : kEventAdd) * (binary ? 1.0 : 1.3);
+  if (mode == 0 && fixed_ns + add * start[N] * tiles >= dense_ns)
     return at::linear(x_in, w_in, b_in);
   const at::Tensor w = w_in.contiguous();
   const at::Tensor b = b_in.has_value() && b_in->defined() ? b_in->contiguous() : at::Tensor();
