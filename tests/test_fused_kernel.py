@@ -303,10 +303,10 @@ def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, op
     calls = []
     monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
     fused_out, fused_grads = run(True)
-    assert "stack_train_forward" in calls and "stack_backward" in calls and "lif_forward" not in calls
+    assert "stack_forward" in calls and "stack_backward" in calls and "lif_forward" not in calls
     calls.clear()
     layered_out, layered_grads = run(False)
-    assert "stack_train_forward" not in calls and "lif_forward" in calls
+    assert "stack_forward" not in calls and "lif_forward" in calls
     for a, b in zip(fused_out, layered_out):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     for a, b in zip(fused_grads, layered_grads):
@@ -364,6 +364,6 @@ def test_a_core_without_read_out_trains_in_one_node_like_layer_by_layer(monkeypa
             out = core(td.clone())
         (out[core.out_key] * torch.arange(8.0)).sum().backward()
         grads.append([p.grad.clone() for p in core.parameters()])
-    assert "stack_train_forward" in calls
+    assert "stack_backward" in calls
     for a, b in zip(*grads):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)

@@ -398,8 +398,9 @@ std::vector<at::Tensor> run_stack(const at::Tensor& x, const std::vector<at::Ten
   return out;
 }
 
-// The acting step (no autograd): event-driven synapses where cheaper unless event is false.
-// Returns {out, v_next[L], c[L]}.
+// The entry point of run_stack. Acting (no autograd): event = true lets spiking synapses run
+// event-driven where cheaper; keep = false. Training (one autograd node, time_steps = 1): event =
+// false (every synapse on at::linear, what nn.Linear runs), keep = true for the backward.
 std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
                                       const std::vector<c10::optional<at::Tensor>>& biases,
                                       const c10::optional<at::Tensor>& readout_w,
@@ -408,9 +409,9 @@ std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at:
                                       const std::vector<c10::optional<at::Tensor>>& psi,
                                       const c10::optional<at::Tensor>& init, const std::vector<int64_t>& groups,
                                       int64_t time_steps, double tau_fixed, bool adaptive, double tau_min,
-                                      double tau_max, double beta, double threshold, bool event) {
+                                      double tau_max, double beta, double threshold, bool event, bool keep) {
   return run_stack(x, weights, biases, readout_w, readout_b, v, psi, init, groups, time_steps,
-                   make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold), event ? 0 : 2, false);
+                   make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold), event ? 0 : 2, keep);
 }
 
 // Returns {d_current, d_v, d_psi} (undefined tensors where not needed).
@@ -468,23 +469,7 @@ std::vector<at::Tensor> lif_backward(const c10::optional<at::Tensor>& grad_s, co
 }
 
 
-// A whole core's training step (one autograd node, time_steps = 1) for linear synapses: every
-// synapse on at::linear (what nn.Linear runs), the backward statistics kept.
-// Returns {out, v_next[L], c[L], spikes[L], stats[L]}.
-std::vector<at::Tensor> stack_train_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
-                                            const std::vector<c10::optional<at::Tensor>>& biases,
-                                            const c10::optional<at::Tensor>& readout_w,
-                                            const c10::optional<at::Tensor>& readout_b,
-                                            const std::vector<c10::optional<at::Tensor>>& v,
-                                            const std::vector<c10::optional<at::Tensor>>& psi,
-                                            const c10::optional<at::Tensor>& init, const std::vector<int64_t>& groups,
-                                            double tau_fixed, bool adaptive, double tau_min, double tau_max,
-                                            double beta, double threshold) {
-  return run_stack(x, weights, biases, readout_w, readout_b, v, psi, init, groups, 1,
-                   make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold), 2, true);
-}
-
-// Backward of stack_train_forward. grad_v / grad_c: gradients of the v_next / c outputs (undefined
+// Backward of stack_forward(..., keep = true). grad_v / grad_c: gradients of the v_next / c outputs (undefined
 // where unused). Returns {dx, dW[L], db[L], dW_readout, db_readout, dv[L], dpsi[L]} (undefined
 // where not needed).
 std::vector<at::Tensor> stack_backward(const c10::optional<at::Tensor>& grad_out,
@@ -540,9 +525,8 @@ std::vector<at::Tensor> stack_backward(const c10::optional<at::Tensor>& grad_out
 
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("lif_forward", &lif_forward, "fused OSFD layer step (forward)");
-  m.def("stack_forward", &stack_forward, "a whole core's acting step (linear synapses, no autograd)");
+  m.def("stack_forward", &stack_forward, "a whole core's step (linear synapses): acting, or training with keep");
   m.def("lif_backward", &lif_backward, "fused OSFD layer step (backward)");
-  m.def("stack_train_forward", &stack_train_forward, "a whole core's training step (forward, keeps what the backward needs)");
-  m.def("stack_backward", &stack_backward, "backward of stack_train_forward");
+  m.def("stack_backward", &stack_backward, "backward of stack_forward(..., keep = true)");
   m.def("synapse_forward", &synapse_forward, "linear synapse, event-driven on sparse input (0 auto, 1 event, 2 dense)");
 }

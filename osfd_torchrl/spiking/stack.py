@@ -54,7 +54,7 @@ def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int
     w, b = _linear_params(synapses)
     rw, rb = ([None], [None]) if readout is None else _linear_params((readout,))
     res = _layer._EXT.stack_forward(x, w, b, rw[0], rb[0], v, psi, init, groups, time_steps, *cfg.kernel_args,
-                                    _EVENT)
+                                    _EVENT, False)
     n = len(w)
     return res[0], res[1:1 + n], res[1 + n:]
 
@@ -72,7 +72,7 @@ class _FusedStackStep(torch.autograd.Function):
         w, b = list(tensors[:n]), list(tensors[n:2 * n])
         rw, rb = tensors[2 * n], tensors[2 * n + 1]
         v, psi, init = list(tensors[2 * n + 2:3 * n + 2]), list(tensors[3 * n + 2:4 * n + 2]), tensors[4 * n + 2]
-        res = _layer._EXT.stack_train_forward(x, w, b, rw, rb, v, psi, init, groups, *cfg.kernel_args)
+        res = _layer._EXT.stack_forward(x, w, b, rw, rb, v, psi, init, groups, 1, *cfg.kernel_args, False, True)
         out, v_next, cur = res[0], res[1:1 + n], res[1 + n:1 + 2 * n]
         spikes, stats = res[1 + 2 * n:1 + 3 * n], res[1 + 3 * n:1 + 4 * n]
         ctx.meta, ctx.has_rb = meta, rb is not None
