@@ -102,17 +102,23 @@ STACK_FAMILIES = [("qann", {}), ("snn", {"time_steps": 3}), ("osfd_fixed", {"tau
                   ("osfd", {"tau_per_channel": True}), ("osfd", {"beta": 2.0, "threshold": 0.6})]
 
 
-def _stack_case(family, opts, batch=6):
-    from tensordict import TensorDict
-
+def _lively_core(family, opts, seed, hidden=(24, 16)):
+    """A seeded model on 10 inputs, 3 outputs, with weights scaled up for realistic firing."""
     from osfd_torchrl import make_model
 
-    torch.manual_seed(5)
-    core = make_model(family, (10,), 3, hidden_sizes=(24, 16), **opts)
+    torch.manual_seed(seed)
+    core = make_model(family, (10,), 3, hidden_sizes=hidden, **opts)
     with torch.no_grad():
         for name, p in core.named_parameters():
             if name.endswith("weight"):
-                p.mul_(3.0)  # realistic firing
+                p.mul_(3.0)
+    return core
+
+
+def _stack_case(family, opts, batch=6):
+    from tensordict import TensorDict
+
+    core = _lively_core(family, opts, 5)
     td = TensorDict({"observation": torch.randn(batch, 10),
                      "is_init": torch.tensor([True, False, False, True, False, False])[:batch, None]}, [batch])
     for k in core.state_keys:
@@ -226,14 +232,7 @@ def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
     """Batch 64, widths 256 and ~30% firing: the one-call step sums active weights. Output, next
     membranes and currents equal the all-dense step within float rounding; with events off, bit for
     bit the layer-by-layer nn.Linear path."""
-    from osfd_torchrl import make_model
-
-    torch.manual_seed(13)
-    core = make_model(family, (10,), 3, hidden_sizes=(256, 256), **opts)
-    with torch.no_grad():
-        for name, p in core.named_parameters():
-            if name.endswith("weight"):
-                p.mul_(3.0)
+    core = _lively_core(family, opts, 13, hidden=(256, 256))
     x, init = torch.randn(64, 10), torch.rand(64) < 0.2
     v = [torch.randn(64, 256) if core.state_keys else None for _ in range(2)]
     psi = [torch.randn(64, 256) if core.adaptive else None for _ in range(2)]
@@ -275,14 +274,7 @@ def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, op
     from tensordict import TensorDict
     from torchrl.modules import set_recurrent_mode
 
-    from osfd_torchrl import make_model
-
-    torch.manual_seed(14)
-    core = make_model(family, (10,), 3, hidden_sizes=(24, 16), **opts)
-    with torch.no_grad():
-        for name, p in core.named_parameters():
-            if name.endswith("weight"):
-                p.mul_(3.0)
+    core = _lively_core(family, opts, 14)
     batch = [6] if layout == "step" else [2, 1] if layout == "sequence-T1" else [2, 3]
     td = TensorDict({"observation": torch.randn(*batch, 10).requires_grad_(),
                      "is_init": torch.rand(*batch, 1) < 0.3}, batch)

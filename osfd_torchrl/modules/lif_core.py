@@ -268,20 +268,28 @@ class LIFCore(TensorDictModuleBase):
         return self._forward_step(tensordict, x, v, psi, is_init)
 
     def _forward_step(self, td, x, v, psi, is_init) -> TensorDictBase:
+        return self._decide_all(td, x, v, psi, is_init, detach_next=False)
+
+    def _decide_all(self, td, x, v, psi, init, detach_next: bool) -> TensorDictBase:
+        """One decision for every sample of ``td`` (any batch shape; flattened to ``[N]`` and back)."""
         batch = td.batch_size
-        if len(batch) == 1:  # the common case: no reshapes
-            out, v_next, psi_next = self._decide(x, v, psi, is_init)  # [N, 1] as it is: N flags in order
-            _set(td, self.out_key, out)
-        else:
-            nb = len(batch)
+        nb = len(batch)
+        if nb != 1:
             n = batch.numel()
-            flat = [None if t is None else t.reshape(n, *t.shape[nb:]) for t in v]
-            flat_psi = [None if t is None else t.reshape(n, *t.shape[nb:]) for t in psi]
-            out, v_next, psi_next = self._decide(x.reshape(n, *self.input_shape), flat, flat_psi,
-                                                 is_init.reshape(n))
-            _set(td, self.out_key, out.reshape(*batch, *out.shape[1:]))
+            x = x.reshape(n, *self.input_shape)
+            v = [None if t is None else t.reshape(n, *t.shape[nb:]) for t in v]
+            psi = [None if t is None else t.reshape(n, *t.shape[nb:]) for t in psi]
+            init = None if init is None else init.reshape(n)
+        # one-batch-dim step: is_init stays [N, 1] (N flags in order), no reshapes
+        out, v_next, psi_next = self._decide(x, v, psi, init)
+        psi_next = psi_next if self.feature_keys else []
+        if nb != 1:
+            out = out.reshape(*batch, *out.shape[1:])
             v_next = [t.reshape(*batch, *t.shape[1:]) for t in v_next]
             psi_next = [t.reshape(*batch, *t.shape[1:]) for t in psi_next]
+        if detach_next:
+            v_next, psi_next = [t.detach() for t in v_next], [t.detach() for t in psi_next]
+        _set(td, self.out_key, out)
         self._write_next(td, v_next, psi_next)
         return td
 
@@ -293,8 +301,9 @@ class LIFCore(TensorDictModuleBase):
             )
         batch = td.batch_size
         T = batch[-1]
-        if T == 1:  # single transitions (the paper's replay): one step, no time loop or stacking
-            return self._forward_one_step_sequence(td, x, v, psi)
+        if T == 1:  # single transitions (the paper's replay): one step from the stored state (no reset
+            # at is_init), no time loop; ("next", state) detached as below
+            return self._decide_all(td, x, v, psi, None, detach_next=True)
         lead = math.prod(batch[:-1])
 
         def seq(t: torch.Tensor, feat: Sequence[int]) -> torch.Tensor:
@@ -330,20 +339,6 @@ class LIFCore(TensorDictModuleBase):
         # constant (semi-gradient); the carry inside the loop above keeps the graph for BPTT.
         v_next = [over_time([step[i] for step in vs]).detach() for i in range(n)]
         psi_next = [over_time([step[i] for step in psis]).detach() for i in range(n)] if self.feature_keys else []
-        self._write_next(td, v_next, psi_next)
-        return td
-
-    def _forward_one_step_sequence(self, td, x, v, psi) -> TensorDictBase:
-        """Sequence mode with T = 1: the stored state is the carry (no reset at is_init)."""
-        batch = td.batch_size
-        nb, n = len(batch), batch.numel()
-        out, v_next, psi_next = self._decide(x.reshape(n, *self.input_shape),
-                                             [t.reshape(n, *t.shape[nb:]) for t in v],
-                                             [None if t is None else t.reshape(n, *t.shape[nb:]) for t in psi], None)
-        _set(td, self.out_key, out.reshape(*batch, *out.shape[1:]))
-        # detached as in the general case below (the target pass reads them as constants)
-        v_next = [t.detach().reshape(*batch, *t.shape[1:]) for t in v_next]
-        psi_next = [t.detach().reshape(*batch, *t.shape[1:]) for t in psi_next] if self.feature_keys else []
         self._write_next(td, v_next, psi_next)
         return td
 

@@ -356,14 +356,20 @@ std::vector<at::Tensor> lif_forward(const at::Tensor& c_in, const c10::optional<
 // psi hold one entry per layer (undefined = fresh). keep (time_steps = 1 only): also return each
 // layer's spikes and backward statistics. Returns {out, v_next[L], c[L] (the next psi)
 // [, spikes[L], stats[L]]}.
-std::vector<at::Tensor> run_stack(const at::Tensor& x, const std::vector<at::Tensor>& weights,
-                                  const std::vector<c10::optional<at::Tensor>>& biases,
-                                  const c10::optional<at::Tensor>& readout_w, const c10::optional<at::Tensor>& readout_b,
-                                  std::vector<c10::optional<at::Tensor>> v, std::vector<c10::optional<at::Tensor>> psi,
-                                  const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
-                                  int64_t time_steps, const Leak& leak, int64_t mode, bool keep) {
-  const int64_t L = (int64_t)weights.size();
-  TORCH_CHECK(!keep || time_steps == 1, "run_stack: keep needs time_steps == 1");
+// Acting (no autograd): event = true lets the spiking synapses run event-driven where cheaper.
+// Training (one autograd node): event = false (every synapse on at::linear, what nn.Linear runs),
+// keep = true for stack_backward.
+std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
+                                      const std::vector<c10::optional<at::Tensor>>& biases,
+                                      const c10::optional<at::Tensor>& readout_w,
+                                      const c10::optional<at::Tensor>& readout_b,
+                                      std::vector<c10::optional<at::Tensor>> v, std::vector<c10::optional<at::Tensor>> psi,
+                                      const c10::optional<at::Tensor>& init_in, const std::vector<int64_t>& groups,
+                                      int64_t time_steps, double tau_fixed, bool adaptive, double tau_min,
+                                      double tau_max, double beta, double threshold, bool event, bool keep) {
+  const int64_t L = (int64_t)weights.size(), mode = event ? 0 : 2;
+  const Leak leak = make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold);
+  TORCH_CHECK(!keep || time_steps == 1, "stack_forward: keep needs time_steps == 1");
   at::Tensor init = opt_contig(init_in);
   const at::Tensor c_in = at::linear(x, weights[0], biases[0]).contiguous();
   at::Tensor acc;
@@ -396,22 +402,6 @@ std::vector<at::Tensor> run_stack(const at::Tensor& x, const std::vector<at::Ten
   for (auto* group : groups_out)
     for (int64_t l = 0; l < L; ++l) out.push_back((*group)[l]);
   return out;
-}
-
-// The entry point of run_stack. Acting (no autograd): event = true lets spiking synapses run
-// event-driven where cheaper; keep = false. Training (one autograd node, time_steps = 1): event =
-// false (every synapse on at::linear, what nn.Linear runs), keep = true for the backward.
-std::vector<at::Tensor> stack_forward(const at::Tensor& x, const std::vector<at::Tensor>& weights,
-                                      const std::vector<c10::optional<at::Tensor>>& biases,
-                                      const c10::optional<at::Tensor>& readout_w,
-                                      const c10::optional<at::Tensor>& readout_b,
-                                      const std::vector<c10::optional<at::Tensor>>& v,
-                                      const std::vector<c10::optional<at::Tensor>>& psi,
-                                      const c10::optional<at::Tensor>& init, const std::vector<int64_t>& groups,
-                                      int64_t time_steps, double tau_fixed, bool adaptive, double tau_min,
-                                      double tau_max, double beta, double threshold, bool event, bool keep) {
-  return run_stack(x, weights, biases, readout_w, readout_b, v, psi, init, groups, time_steps,
-                   make_leak(tau_fixed, adaptive, tau_min, tau_max, beta, threshold), event ? 0 : 2, keep);
 }
 
 // Returns {d_current, d_v, d_psi} (undefined tensors where not needed).

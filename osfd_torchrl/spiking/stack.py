@@ -25,11 +25,12 @@ def set_event_synapses(enabled: bool) -> bool:
     return previous
 
 
-def _linear_params(layers) -> tuple[list, list]:
-    """Weights and biases of ``nn.Linear`` layers as they are now: ``_parameters`` directly (fast), or
-    the attributes while a functional call (``TensorDictParams.to_module``) has swapped them out."""
+def _linear_params(synapses, readout) -> tuple[list, list, torch.Tensor | None, torch.Tensor | None]:
+    """Weights and biases of the synapses, then the read-out's (None without one), as they are now:
+    ``_parameters`` directly (fast), or the attributes while a functional call
+    (``TensorDictParams.to_module``) has swapped them out."""
     weights, biases = [], []
-    for m in layers:
+    for m in (*synapses, *([] if readout is None else [readout])):
         p = m._parameters
         w = p.get("weight")
         if w is None:
@@ -38,7 +39,9 @@ def _linear_params(layers) -> tuple[list, list]:
             bias = p.get("bias")
         weights.append(w)
         biases.append(bias)
-    return weights, biases
+    if readout is None:
+        return weights, biases, None, None
+    return weights[:-1], biases[:-1], weights[-1], biases[-1]
 
 
 def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int, cfg: LeakConfig):
@@ -51,9 +54,8 @@ def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int
     ``v`` / ``psi``: one entry per layer, None where fresh (``psi`` is ignored for a fixed leak).
     Returns ``(output, v_next per layer, current per layer)``.
     """
-    w, b = _linear_params(synapses)
-    rw, rb = ([None], [None]) if readout is None else _linear_params((readout,))
-    res = _layer._EXT.stack_forward(x, w, b, rw[0], rb[0], v, psi, init, groups, time_steps, *cfg.kernel_args,
+    w, b, rw, rb = _linear_params(synapses, readout)
+    res = _layer._EXT.stack_forward(x, w, b, rw, rb, v, psi, init, groups, time_steps, *cfg.kernel_args,
                                     _EVENT, False)
     n = len(w)
     return res[0], res[1:1 + n], res[1 + n:]
@@ -112,8 +114,7 @@ def fused_stack_train_step(x, synapses, readout, v, psi, init, groups, cfg: Leak
     layer, current per layer)``.
     """
     n = len(synapses)
-    w, b = _linear_params(synapses)
-    rw, rb = ([None], [None]) if readout is None else _linear_params((readout,))
+    w, b, rw, rb = _linear_params(synapses, readout)
     psi = psi if cfg.adaptive else [None] * n
-    res = _FusedStackStep.apply((n, groups, cfg, kind, alpha), x, *w, *b, rw[0], rb[0], *v, *psi, init)
+    res = _FusedStackStep.apply((n, groups, cfg, kind, alpha), x, *w, *b, rw, rb, *v, *psi, init)
     return res[0], list(res[1:1 + n]), list(res[1 + n:])
