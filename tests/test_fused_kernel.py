@@ -226,6 +226,24 @@ def test_synapse_runs_dense_on_dense_input_and_event_driven_on_sparse_spikes():
         assert torch.equal(ext.synapse_forward(one, lin.weight, lin.bias, AUTO, 1), lin(one))
 
 
+def test_synapse_credits_the_dense_product_its_intra_op_threads():
+    """45% firing at batch 64: event-driven on one thread, dense (multi-threaded at::linear) on two."""
+    torch.manual_seed(17)
+    lin = torch.nn.Linear(512, 512)
+    ext = L._extension()
+    spikes = (torch.rand(64, 512) < 0.45).float()
+    threads = torch.get_num_threads()
+    try:
+        with torch.no_grad():
+            torch.set_num_threads(1)
+            assert torch.equal(ext.synapse_forward(spikes, lin.weight, lin.bias, AUTO, 1),
+                               ext.synapse_forward(spikes, lin.weight, lin.bias, EVENT, 1))
+            torch.set_num_threads(2)
+            assert torch.equal(ext.synapse_forward(spikes, lin.weight, lin.bias, AUTO, 1), lin(spikes))
+    finally:
+        torch.set_num_threads(threads)
+
+
 @pytest.mark.parametrize("family, opts", [("qann", {}), ("osfd", {}), ("snn", {"time_steps": 3})],
                          ids=["qann", "osfd", "snn-T3"])
 def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
