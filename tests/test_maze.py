@@ -8,7 +8,7 @@ import pytest
 from osfd_torchrl.envs import MAZE_TASKS, MazeEnv
 from osfd_torchrl.envs.maze.maps import cells, shortest_path, validate_map
 
-PATHS = {"u_shape": 6, "s_shape": 16, "spiral": 34, "room": 12, "g1": 8, "g2": 10}  # DESIGN §3 maps
+PATHS = {"u_shape": 6, "s_shape": 16, "spiral": 34, "room": 12, "g1": 8, "g2": 10}  # docs/design.md §3 maps
 
 
 @pytest.mark.parametrize("task", list(MAZE_TASKS))

@@ -125,7 +125,7 @@ def test_dqn_replay_of_slices_needs_the_next_is_init_fix(fix):
                                 batch_size=64)
     rb.extend(data)
     sample = rb.sample()
-    if fix:  # DESIGN §2: ("next", "is_init") is never set; slice starts must cut the next pass too
+    if fix:  # docs/design.md §2: ("next", "is_init") is never set; slice starts must cut the next pass too
         sample.set(("next", "is_init"), sample["next", "is_init"] | sample["is_init"])
     loss = DQNLoss(policy, action_space=GymEnv("CartPole-v1").action_spec, delay_value=True, double_dqn=True)
     loss.make_value_estimator(gamma=0.95)

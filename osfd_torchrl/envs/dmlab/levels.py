@@ -1,4 +1,4 @@
-"""Four MiniWorld levels standing in for the paper's DeepMind Lab tasks (DESIGN §3).
+"""Four MiniWorld levels standing in for the paper's DeepMind Lab tasks (docs/design.md §3).
 
 - ``nav_maze_static`` (DMLab nav_maze_static_01): a fixed 3x3-cell maze, fixed start and goal;
   +10 at the goal, and the episode ends.

@@ -1,4 +1,4 @@
-"""The seven maze tasks (DESIGN §3): our own maps, each with a BFS-checked path from start to goal.
+"""The seven maze tasks (docs/design.md §3): our own maps, each with a BFS-checked path from start to goal.
 
 Cells: 1 wall, 0 free, "r" start, "g" goal (PointMaze's convention). A map without "r"/"g" cells
 (square-random) draws start and goal anew each episode among the free cells.

@@ -1,6 +1,6 @@
 """The Pac-Man rules, one board, one step at a time: the reference the batched engine is tested against.
 
-Written from the Berkeley CS188 rules (DESIGN §3), not from their code:
+Written from the Berkeley CS188 rules (docs/design.md §3), not from their code:
 
 - each Pac-Man move -1; food +10; the last food +500 more and a win; a capsule 0 points and every
   ghost's scared timer := 40; touching a scared ghost +200 and it returns to its start; touching a

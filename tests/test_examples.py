@@ -1,0 +1,37 @@
+"""The examples run as written, and the README shows the pipeline example's code as it is."""
+
+import importlib.util
+import math
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).parents[1]
+EXAMPLE = ROOT / "examples" / "dqn_pipeline.py"
+
+
+def _load(path: Path):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_dqn_pipeline_example_collects_its_budget_and_learns_from_stored_state():
+    result = _load(EXAMPLE).main(frames=200)
+    assert result["frames"] == 200 and result["updates"] == 50  # one update per 4 frames
+    assert math.isfinite(result["last_loss"]) and result["weight_change"] > 0
+    assert result["state_keys"] == ["lif_v0", "lif_v1", "lif_psi0", "lif_psi1"]
+    data = result["last_batch"]
+    done, init = data["next", "done"].squeeze(-1), data["is_init"].squeeze(-1)
+    assert init.any(), "a 100-step batch of a maze with 100-step episodes holds an episode start"
+    for k in result["state_keys"]:  # the primer made the membranes env state: carried, zero at episode starts
+        assert torch.equal(data[k][1:][~done[:-1]], data["next", k][:-1][~done[:-1]]), k
+        assert (data[k][init] == 0).all(), k
+        assert data["next", k].abs().sum() > 0, f"{k} never moved"
+
+
+def test_the_readme_shows_the_pipeline_example_as_it_is():
+    code = EXAMPLE.read_text()
+    readme = (ROOT / "README.md").read_text()
+    assert f"```python\n{code}```" in readme, "README's example block differs from examples/dqn_pipeline.py"
