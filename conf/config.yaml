@@ -1,18 +1,21 @@
 # python -m osfd_torchrl.train [algo=dqn|ddqn|sarsa|ppo] [model=...] [env=...] [key=value ...]
+# Every value is checked before anything is built (osfd_torchrl/training/validate.py): a bad one stops the
+# run with one line, `error: <key>=<value>: <what is allowed>`, and exit status 2.
 defaults:
+  - _self_                   # first: a group may set keys outside its own package (algo=ppo sets collector.*)
   - algo: dqn
   - model: osfd
   - env: u_shape
-  - _self_
 
-seed: 0
+seed: 0                      # 0 .. 2**32 - 1
 total_frames: 20000          # environment steps (decisions) to train for
-device: cpu
+device: cpu                  # cpu only for now (anything else is refused)
 threads: 1                   # torch intra-op threads per run (seeds run as parallel processes)
+check_finite: true           # stop at the first NaN/inf in a collected batch, a loss or a gradient norm
 
-collector:
+collector:                   # algo=ppo sets these two itself: its batch is [algo.num_envs, algo.rollout_len]
   frames_per_batch: 100      # frames collected between rounds of updates
-  num_envs: 1                # DQN/DDQN/SARSA: envs stepped together (gym ids: one SyncVectorEnv; pacman: batched)
+  num_envs: 1                # envs stepped together (gym ids: one SyncVectorEnv; pacman: batched)
   workers: 1                 # >1: TorchRL MultiSyncCollector over that many processes
 
 logger:
@@ -27,15 +30,14 @@ eval:
   episodes: 20               # final deterministic evaluation of the last policy
   max_steps: null            # per-episode cap (null: the env's own limit)
 
-resume: null                 # true: continue the run in hydra.run.dir; or a run directory
-debug:
-  stop_after_frames: null    # simulate a crash (hard exit) after this many frames (tests)
+resume: null                 # true: continue the run in hydra.run.dir; or a run directory (its config.yaml is the config)
 
 hydra:
   job:
     chdir: false
-  run:
-    dir: outputs/${env.label}/${algo.name}-${model.family}/seed${seed}-${now:%Y%m%d-%H%M%S}
+  run:  # resume=<dir>: that directory (osfd_torchrl/train.py registers the osfd_* resolvers)
+    dir: ${osfd_run_dir:${resume},outputs/${env.label}/${algo.name}-${model.family}/seed${seed}-${now:%Y%m%d-%H%M%S}}
+  output_subdir: ${osfd_hydra_subdir:${resume}}  # .hydra/ for a new run; a resume leaves the run's as it was
   sweep:
     dir: multirun/${now:%Y%m%d-%H%M%S}
     subdir: ${hydra.job.override_dirname}

@@ -25,8 +25,22 @@ from torchrl.modules import OneHotCategorical, ProbabilisticActor, TanhNormal, s
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from ..errors import ConfigError
+from .finite import check_batch, check_grad_norm, check_loss
 from .optim import make_adam
-from .q_learning import ConfigError
+
+LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")  # what ClipPPOLoss writes and the update sums
+
+
+def minibatch_scheme(cfg: DictConfig, family: str) -> str:
+    """``algo.minibatch`` resolved for ``family`` (``auto``: rows for drqn, transitions otherwise)."""
+    if cfg.minibatch not in ("transitions", "rows", "auto"):
+        raise ConfigError(f"algo.minibatch={cfg.minibatch}: one of transitions, rows, auto")
+    minibatch = ("rows" if family == "drqn" else "transitions") if cfg.minibatch == "auto" else cfg.minibatch
+    if minibatch == "transitions" and family == "drqn":
+        raise ConfigError("model=drqn with PPO needs algo.minibatch=rows: TorchRL's LSTMModule writes next-state "
+                          "placeholders, so single stored steps cannot be replayed")
+    return minibatch
 
 
 @dataclass
@@ -40,6 +54,7 @@ class PPOLearner:
     cfg: DictConfig
     minibatch: str = "transitions"
     updates: int = 0
+    check_finite: bool = False  # NaN/inf guard (algorithms.finite); the training entry point turns it on
 
     @property
     def eval_policy(self):
@@ -55,6 +70,8 @@ class PPOLearner:
                 yield flat[idx].unsqueeze(-1)  # [n, 1]: n sequences of one step, from stored state
 
     def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
+        if self.check_finite:
+            check_batch(data, frames)
         data = data.exclude("state_value", ("next", "state_value"))
         stats = {"loss_objective": [], "loss_critic": [], "entropy": [], "clip_fraction": []}
         for _ in range(self.cfg.epochs):
@@ -63,9 +80,13 @@ class PPOLearner:
             for batch in self._minibatches(data):
                 out = self.loss(batch)
                 total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+                if self.check_finite:
+                    check_loss({k: out[k] for k in LOSS_TERMS if k in out.keys()}, self.updates + 1, frames)
                 self.optim.zero_grad()
                 total.backward()
-                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+                norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+                if self.check_finite:
+                    check_grad_norm(norm, self.updates + 1, frames)
                 self.optim.step()
                 self.updates += 1
                 for k in stats:
@@ -85,14 +106,12 @@ class PPOLearner:
 
 
 def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.nn.Module, action_spec,
-                     continuous: bool, family: str) -> PPOLearner:
-    """``actor_net`` writes ``logits`` (discrete) or ``params`` (2 x action dims, continuous)."""
-    if cfg.minibatch not in ("transitions", "rows", "auto"):
-        raise ConfigError(f"algo.minibatch must be transitions, rows or auto, got {cfg.minibatch!r}")
-    minibatch = ("rows" if family == "drqn" else "transitions") if cfg.minibatch == "auto" else cfg.minibatch
-    if minibatch == "transitions" and family == "drqn":
-        raise ConfigError("model=drqn with PPO needs algo.minibatch=rows: TorchRL's LSTMModule writes next-state "
-                          "placeholders, so single stored steps cannot be replayed")
+                     continuous: bool, family: str, *, check_finite: bool = False) -> PPOLearner:
+    """``actor_net`` writes ``logits`` (discrete) or ``params`` (2 x action dims, continuous).
+
+    ``check_finite``: stop with a ``NonFiniteError`` at a NaN/inf in a batch, a loss or a gradient norm.
+    """
+    minibatch = minibatch_scheme(cfg, family)
     if continuous:
         head = TensorDictSequential(actor_net, TensorDictModule(NormalParamExtractor(), ["params"], ["loc", "scale"]))
         actor = ProbabilisticActor(head, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
@@ -110,4 +129,5 @@ def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.
     loss.set_keys(value="state_value")
     optim = make_adam([{"params": list(actor.parameters()), "lr": cfg.actor_lr},
                        {"params": list(critic.parameters()), "lr": cfg.critic_lr}])
-    return PPOLearner(actor, critic, TensorDictSequential(actor, critic), gae, loss, optim, cfg, minibatch)
+    return PPOLearner(actor, critic, TensorDictSequential(actor, critic), gae, loss, optim, cfg, minibatch,
+                      check_finite=check_finite)

@@ -7,7 +7,7 @@ Replay, ``replay.mode``:
   recurrent mode; a stateless family replays ``[N]`` as it is.
 The buffer stores only the keys the loss reads (``QLearner.replay_keys``).
 - ``slices``: ``SliceSampler`` sequences ``[S, L]`` (time last); ``("next", "is_init")`` is OR-ed with
-  ``"is_init"`` after sampling (DESIGN §2) and the first ``burn_in`` steps of every slice only warm
+  ``"is_init"`` after sampling (docs/design.md §2) and the first ``burn_in`` steps of every slice only warm
   the state up (masked out of the loss). ``auto`` picks slices for ``drqn`` (TorchRL's LSTMModule
   writes next-state placeholders, so it cannot replay single transitions) and single otherwise.
 """
@@ -24,12 +24,10 @@ from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule, QValueModule
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
+from ..errors import ConfigError
+from .finite import check_batch, check_grad_norm, check_loss
 from .optim import make_adam
 from .sarsa_loss import SARSALoss
-
-
-class ConfigError(ValueError):
-    """A combination of options that cannot work; the message says why in one line."""
 
 
 def replay_mode(cfg: DictConfig, family: str) -> str:
@@ -37,7 +35,7 @@ def replay_mode(cfg: DictConfig, family: str) -> str:
     if mode == "auto":
         return "slices" if family == "drqn" else "single"
     if mode not in ("single", "slices"):
-        raise ConfigError(f"algo.replay.mode must be single, slices or auto, got {mode!r}")
+        raise ConfigError(f"algo.replay.mode={mode}: one of single, slices, auto")
     if family == "drqn" and mode == "single":
         raise ConfigError("model=drqn needs algo.replay.mode=slices: TorchRL's LSTMModule writes next-state "
                           "placeholders, so single transitions cannot give the target network its state")
@@ -86,6 +84,7 @@ class QLearner:
     state_keys: list[str]
     updates: int = 0
     _pending: float = 0.0
+    check_finite: bool = False  # NaN/inf guard (algorithms.finite); the training entry point turns it on
 
     def __post_init__(self) -> None:
         self.trainable = [p for p in self.loss.parameters() if p.requires_grad]
@@ -147,6 +146,8 @@ class QLearner:
 
     def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
         """Store the batch, then the gradient updates its frames pay for (``train_every``)."""
+        if self.check_finite:
+            check_batch(data, frames)
         self._store(data)
         self.explore.step(data.numel())
         out: dict[str, float] = {"epsilon": float(self.explore.eps)}
@@ -158,9 +159,13 @@ class QLearner:
         losses = []
         for sample in self._minibatches(updates):
             loss = self.loss(sample)["loss"]
+            if self.check_finite:
+                check_loss({"loss": loss}, self.updates + 1, frames)
             self.optim.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.trainable, self.max_grad_norm, foreach=True)
+            norm = torch.nn.utils.clip_grad_norm_(self.trainable, self.max_grad_norm, foreach=True)
+            if self.check_finite:
+                check_grad_norm(norm, self.updates + 1, frames)
             self.optim.step()
             self.updater.step()
             self.updates += 1
@@ -183,8 +188,11 @@ class QLearner:
 
 
 def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_keys: list[str],
-                   family: str) -> QLearner:
-    """Build DQN (``cfg.double`` for Double DQN) or SARSA (``cfg.name == "sarsa"``) around ``net``."""
+                   family: str, *, check_finite: bool = False) -> QLearner:
+    """Build DQN (``cfg.double`` for Double DQN) or SARSA (``cfg.name == "sarsa"``) around ``net``.
+
+    ``check_finite``: stop with a ``NonFiniteError`` at a NaN/inf in a batch, a loss or a gradient norm.
+    """
     mode = replay_mode(cfg, family)
     qnet = TensorDictSequential(net, QValueModule(spec=action_spec))
     explore = EGreedyModule(action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
@@ -201,7 +209,7 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
     elif cfg.target_update == "soft":
         updater = SoftUpdate(loss, tau=cfg.soft_update_tau)
     else:
-        raise ConfigError(f"algo.target_update must be hard or soft, got {cfg.target_update!r}")
+        raise ConfigError(f"algo.target_update={cfg.target_update}: one of hard, soft")
     optim = make_adam(loss.parameters(), lr=cfg.lr)
     # minibatch sizes are given per draw (QLearner.minibatch_rows x the round's updates)
     if mode == "single":
@@ -211,4 +219,5 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
         sampler = SliceSampler(slice_len=length, traj_key=("collector", "traj_ids"), strict_length=False,
                                output_layout="batch_time")
         buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=sampler)
-    return QLearner(qnet, policy, explore, loss, updater, optim, buffer, cfg, mode, state_keys)
+    return QLearner(qnet, policy, explore, loss, updater, optim, buffer, cfg, mode, state_keys,
+                    check_finite=check_finite)

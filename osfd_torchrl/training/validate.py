@@ -1,0 +1,283 @@
+"""One check of the whole training config, before anything is built or written.
+
+``validate_config(cfg)`` reads every value a training run uses and raises ``ConfigError`` with
+``<key>=<value>: <what is allowed>`` at the first bad one; ``python -m osfd_torchrl.train`` prints it
+as ``error: ...`` and exits with status 2. The ranges are what the code supports (an interval of 0
+where that means "never" is refused where it would mean "every frame", a buffer smaller than a
+minibatch would never train, ...); what only the env can tell (a gym id's action space, an image
+too small for a backbone) is still checked where the env is built.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
+
+from ..errors import ConfigError
+
+Q_ALGOS = ("dqn", "ddqn", "sarsa")
+ALGOS = (*Q_ALGOS, "ppo")
+DEVICES = ("cpu",)  # the GPU issue adds cuda
+LOGGERS = ("csv", "tensorboard", "wandb")
+LOSSES = ("l2", "l1", "smooth_l1")  # TorchRL's distance_loss
+ENV_KINDS = ("maze", "pacman", "dmlab", "gym")
+_ABSENT = object()
+
+
+def show(value: Any) -> str:
+    """A value as one would type it in an override: ``null``, ``true``, ``[32, 32]``, ``abc``."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (DictConfig, ListConfig)):
+        value = OmegaConf.to_container(value, resolve=False)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(show(v) for v in value) + "]"
+    return str(value)
+
+
+class _Reader:
+    """Reads keys of ``cfg`` and raises ``ConfigError("<key>=<value>: <allowed>")`` for a bad value."""
+
+    def __init__(self, cfg: DictConfig) -> None:
+        self.cfg = cfg
+
+    def get(self, key: str, optional: bool = False, allowed: str = "a value is required") -> Any:
+        try:
+            value = OmegaConf.select(self.cfg, key, default=_ABSENT, throw_on_missing=True)
+        except MissingMandatoryValue:
+            raise ConfigError(f"{key}=???: {allowed}") from None
+        except OmegaConfBaseException as err:  # an interpolation that does not resolve
+            raise ConfigError(f"{key}: {str(err).splitlines()[0]}") from None
+        if value is _ABSENT:
+            if optional:
+                return _ABSENT
+            raise ConfigError(f"{key}: missing from the config (is it a config of this version?)")
+        return value
+
+    @staticmethod
+    def fail(key: str, value: Any, allowed: str) -> None:
+        raise ConfigError(f"{key}={show(value)}: {allowed}")
+
+    def integer(self, key: str, lo: int, hi: int | None = None, null: bool = False, optional: bool = False):
+        value = self.get(key, optional)
+        if value is _ABSENT or (null and value is None):
+            return value
+        ok = isinstance(value, int) and not isinstance(value, bool) and value >= lo and (hi is None or value <= hi)
+        if not ok:
+            span = f"an integer >= {lo}" if hi is None else f"an integer in {lo}..{hi}"
+            if isinstance(value, float) and value.is_integer():
+                span += f" (write {int(value)}: 1e5 and 5.0 are floats)"
+            self.fail(key, value, f"null or {span}" if null else span)
+        return value
+
+    def number(self, key: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+               hi_open: bool = False) -> float:
+        value = self.get(key)
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        ok = ok and (lo is None or (value > lo if lo_open else value >= lo))
+        ok = ok and (hi is None or (value < hi if hi_open else value <= hi))
+        if not ok:
+            if lo is not None and hi is not None:
+                span = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+            elif lo is not None:
+                span = f"a number {'>' if lo_open else '>='} {lo:g}"
+            else:
+                span = "a finite number"
+            self.fail(key, value, span)
+        return value
+
+    def choice(self, key: str, options) -> Any:
+        allowed = "one of " + ", ".join(show(o) for o in options)
+        value = self.get(key, allowed=allowed)
+        if isinstance(value, bool) or value not in options:
+            self.fail(key, value, allowed)
+        return value
+
+    def flag(self, key: str, optional: bool = False) -> Any:
+        value = self.get(key, optional)
+        if value is not _ABSENT and not isinstance(value, bool):
+            self.fail(key, value, "true or false")
+        return value
+
+
+def validate_config(cfg: DictConfig) -> None:
+    """Raise ``ConfigError("<key>=<value>: <what is allowed>")`` at the first bad value of ``cfg``.
+
+    Reads only the config: call it before any env, network or file is made.
+    """
+    r = _Reader(cfg)
+    _run(r)
+    algo = r.choice("algo.name", ALGOS)
+    family = _model(r)
+    kind = _env(r)
+    if algo == "ppo":
+        _ppo(r, family, kind)
+    else:
+        _q_learning(r, family)
+
+
+def _run(r: _Reader) -> None:
+    r.integer("seed", 0, 2**32 - 1)  # numpy's seed range
+    r.integer("total_frames", 1)
+    device = r.get("device")
+    if device not in DEVICES:
+        r.fail("device", device, "only cpu for now (CUDA support is a later issue)")
+    r.integer("threads", 1)
+    r.flag("check_finite", optional=True)
+    r.integer("collector.workers", 1)
+    r.choice("logger.backend", LOGGERS)
+    r.integer("logger.log_interval", 1)
+    r.flag("logger.progress")
+    r.integer("checkpoint.interval", 0)  # 0: only at the end
+    r.flag("checkpoint.replay_buffer")
+    r.integer("eval.episodes", 1)
+    r.integer("eval.max_steps", 1, null=True)  # null: the env's own limit
+
+
+def _model(r: _Reader) -> str:
+    from ..models import FAMILIES
+    from ..models.backbones import BACKBONES
+    from ..models.factory import FAMILY_OPTIONS
+    from ..spiking.surrogate import SURROGATES
+
+    family = r.choice("model.family", FAMILIES)
+    model = r.get("model")
+    allowed = {"family", "backbone", "hidden_sizes", *FAMILY_OPTIONS[family]}
+    for key in model:
+        if key not in allowed:
+            options = ", ".join(sorted(FAMILY_OPTIONS[family])) or "none beyond backbone and hidden_sizes"
+            r.fail(f"model.{key}", r.get(f"model.{key}"), f"not an option of model.family={family} (its options: "
+                                                          f"{options})")
+    r.choice("model.backbone", ("auto", *BACKBONES))
+    sizes = r.get("model.hidden_sizes")
+    if not (isinstance(sizes, (list, ListConfig)) and len(sizes) > 0
+            and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in sizes)):
+        r.fail("model.hidden_sizes", sizes, "a non-empty list of integers >= 1, e.g. [512, 512]")
+    checks = {
+        "threshold": lambda k: r.number(k, 0.0, lo_open=True),
+        "surrogate": lambda k: r.choice(k, tuple(sorted(SURROGATES))),
+        "detach_reset": r.flag,
+        "tau": lambda k: r.number(k, 0.0, 1.0),
+        "tau_min": lambda k: r.number(k, 0.0, 1.0),
+        "tau_max": lambda k: r.number(k, 0.0, 1.0),
+        "beta": lambda k: r.number(k),
+        "tau_per_channel": r.flag,
+        "time_steps": lambda k: r.integer(k, 1),
+    }
+    for key in sorted(FAMILY_OPTIONS[family] & set(model)):
+        checks[key](f"model.{key}")
+    if {"tau_min", "tau_max"} <= set(model) and model.tau_min > model.tau_max:
+        r.fail("model.tau_min", model.tau_min, f"at most model.tau_max ({show(model.tau_max)})")
+    return family
+
+
+def _env(r: _Reader) -> str:
+    kind = r.choice("env.kind", ENV_KINDS)
+    options = r.get("env.options", optional=True)
+    if options is not _ABSENT and options is not None and not isinstance(options, DictConfig):
+        r.fail("env.options", options, "a mapping of extra env keyword arguments, e.g. {}")
+    if kind == "maze":
+        from ..envs.maze.maps import MAZE_TASKS
+
+        r.choice("env.task", tuple(MAZE_TASKS))
+        r.integer("env.radius", 1, 4, null=True)  # null: the full map
+        r.integer("env.frame_skip", 1)
+        r.choice("env.n_actions", (4, 8))
+        r.integer("env.max_steps", 1, null=True)  # null: the task's default
+        r.flag("env.visited")
+    elif kind == "pacman":
+        from ..envs.pacman.layout import LAYOUT_NAMES
+        from ..envs.pacman.rules import GHOST_POLICIES
+
+        layout = r.get("env.layout")
+        if not (isinstance(layout, str) and (layout in LAYOUT_NAMES or "\n" in layout or Path(layout).is_file())):
+            r.fail("env.layout", layout, f"a layout name ({', '.join(LAYOUT_NAMES)}) or a .lay file")
+        r.integer("env.radius", 1, 4, null=True)
+        r.number("env.noise", 0.0, 1.0, hi_open=True)
+        r.choice("env.ghost_policy", GHOST_POLICIES)
+        r.integer("env.max_steps", 1)
+    elif kind == "dmlab":
+        from ..envs.dmlab import LEVEL_NAMES
+
+        r.choice("env.level", LEVEL_NAMES)
+        r.choice("env.obs_size", (64, 84))
+        r.integer("env.frame_stack", 1)
+        r.integer("env.max_steps", 1, null=True)  # null: the level's own budget
+    else:
+        env_id = r.get("env.id")
+        if not (isinstance(env_id, str) and env_id):
+            r.fail("env.id", env_id, "a gymnasium id, e.g. CartPole-v1")
+    return kind
+
+
+def _q_learning(r: _Reader, family: str) -> None:
+    from ..algorithms.q_learning import replay_mode
+
+    r.integer("collector.frames_per_batch", 1)
+    r.integer("collector.num_envs", 1)
+    r.flag("algo.double")
+    r.number("algo.gamma", 0.0, 1.0)
+    r.number("algo.lr", 0.0, lo_open=True)
+    batch = r.integer("algo.batch_size", 1)
+    buffer = r.integer("algo.buffer_size", 1)
+    if buffer < batch:
+        r.fail("algo.buffer_size", buffer, f"an integer >= algo.batch_size ({batch}): a smaller buffer never "
+                                           "holds a minibatch, so no update would run")
+    r.integer("algo.init_random_frames", 0)
+    r.number("algo.train_every", 0.0, lo_open=True)
+    r.choice("algo.target_update", ("hard", "soft"))
+    r.integer("algo.hard_update_interval", 1)
+    r.number("algo.soft_update_tau", 0.0, 1.0, lo_open=True)
+    r.number("algo.eps_init", 0.0, 1.0)
+    r.number("algo.eps_end", 0.0, 1.0)
+    r.integer("algo.eps_decay_frames", 0)
+    r.number("algo.max_grad_norm", 0.0, lo_open=True)
+    r.choice("algo.loss", LOSSES)
+    r.choice("algo.replay.mode", ("auto", "single", "slices"))
+    length = r.integer("algo.replay.slice_len", 1)
+    burn_in = r.integer("algo.replay.burn_in", 0)
+    r.flag("algo.replay.half_state")
+    cfg = r.get("algo")
+    if replay_mode(cfg, family) == "slices" and burn_in >= length:  # replay_mode raises for drqn + single
+        r.fail("algo.replay.burn_in", burn_in, f"an integer in 0..{length - 1} (below algo.replay.slice_len): "
+                                               "burn-in steps are masked out of the loss")
+
+
+def _ppo(r: _Reader, family: str, kind: str) -> None:
+    from ..algorithms.ppo import minibatch_scheme
+
+    r.number("algo.gamma", 0.0, 1.0)
+    r.number("algo.gae_lambda", 0.0, 1.0)
+    r.number("algo.actor_lr", 0.0, lo_open=True)
+    r.number("algo.critic_lr", 0.0, lo_open=True)
+    r.integer("algo.epochs", 1)
+    r.number("algo.clip_epsilon", 0.0, lo_open=True)
+    r.number("algo.entropy_coeff", 0.0)
+    r.number("algo.critic_coeff", 0.0)
+    envs = r.integer("algo.num_envs", 1)
+    steps = r.integer("algo.rollout_len", 1)
+    r.choice("algo.minibatch", ("auto", "transitions", "rows"))
+    minibatch_scheme(r.get("algo"), family)  # drqn needs rows
+    r.integer("algo.minibatch_size", 1)
+    r.integer("algo.minibatch_rows", 1)
+    r.number("algo.max_grad_norm", 0.0, lo_open=True)
+    if r.flag("algo.continuous") and kind != "maze":
+        r.fail("algo.continuous", True, f"needs a maze env (PointMaze forces); env.kind={kind} has discrete "
+                                        "actions only")
+    # PPO's batch is [algo.num_envs, algo.rollout_len]; conf/algo/ppo.yaml points the collector's keys at it
+    if r.get("collector.num_envs") != envs:
+        r.fail("collector.num_envs", r.get("collector.num_envs"),
+               f"algo=ppo steps algo.num_envs={envs} envs; set algo.num_envs instead")
+    fpb = r.get("collector.frames_per_batch")
+    if fpb is not None and fpb != envs * steps:
+        hint = (f"; for {show(fpb)} frames set algo.rollout_len={fpb // envs}"
+                if isinstance(fpb, int) and not isinstance(fpb, bool) and fpb > 0 and fpb % envs == 0 else "")
+        r.fail("collector.frames_per_batch", fpb,
+               f"algo=ppo collects algo.num_envs x algo.rollout_len = {envs} x {steps} = {envs * steps} frames a batch "
+               f"(null or that value){hint}")
