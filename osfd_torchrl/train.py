@@ -1,15 +1,27 @@
 """Training entry point: ``python -m osfd_torchrl.train [algo=...] [model=...] [env=...] [overrides]``.
 
-Read top to bottom: config -> env -> networks -> learner (TorchRL losses) -> collector -> loop
-(store, update, log, checkpoint) -> final deterministic evaluation -> files in the run directory:
-``config.yaml``, ``metrics.csv``, ``checkpoint.pt``, ``eval.json`` (with the energy of the evaluation
-episodes), ``membranes.pt`` (spiking models), ``learning_curve.png``, ``logs/``.
+Read top to bottom: config (checked whole first, ``training/validate.py``) -> env -> networks -> learner
+(TorchRL losses) -> collector -> loop (store, update, log, checkpoint) -> final deterministic
+evaluation -> files in the run directory:
+``config.yaml``, ``run.json`` (commit, command, config-group choices), ``metrics.csv``,
+``checkpoint.pt`` (and ``replay_buffer.<frames>.<token>.pt`` with ``checkpoint.replay_buffer=true``),
+``eval.json`` (with the energy of the evaluation episodes), ``membranes.pt`` and
+``membranes_training.pt`` (spiking models), ``learning_curve.png``, ``logs/`` (the logger's scalars);
+Hydra adds ``.hydra/`` (the composed config, its own config, the overrides) and ``train.log``.
+
+A bad config value stops the run before anything is built: ``error: <key>=<value>: <what is allowed>``,
+exit status 2. ``check_finite`` (on by default) stops it at the first NaN/inf in a collected batch, a
+loss or a gradient norm: ``error: non-finite <key> at frame ...``, exit status 1.
+
+The run directory is one run's (``training/run_dir.py``): locked while it trains, a fresh run only in
+an empty one, every file replaced whole. ``resume`` continues from ``checkpoint.pt`` with the run's own
+``config.yaml`` (``training/resume.py``) and writes nothing before the checkpoint has loaded; the
+checkpoint loads with ``weights_only=True`` (``training/checkpoint.py``).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import random
 import sys
 import time
@@ -22,19 +34,37 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, OneHot
 
-from .algorithms import ConfigError, make_ppo_learner, make_q_learner
+from .algorithms import make_ppo_learner, make_q_learner
 from .energy import EnergyMeter
+from .errors import ConfigError, NonFiniteError
 from .modules.diagnostics import find_cores, spiking_stats
 from .training.builders import build_env, build_model, env_factory, resolve_backbone
+from .training.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 from .training.evaluate import evaluate
-from .training.metrics import MetricsCSV, plot_learning_curve
+from .training.faults import pause_point
+from .training.metrics import MetricsCSV, plot_learning_curve, truncate_logger_files
+from .training.resume import check_same_config, resumed_config
+from .training.run_dir import RunLock, check_fresh, remove_stale_temps, write_text, write_torch
+from .training.validate import validate_config
 
-CHECKPOINT = "checkpoint.pt"
+
+def _resume_path(resume) -> str | None:
+    """``resume=<dir>``'s directory; None for ``resume=true`` (the run is ``hydra.run.dir``) or unset."""
+    return None if resume is None or isinstance(resume, bool) or str(resume).lower() in ("true", "false") \
+        else str(resume)
+
+
+# conf/config.yaml's hydra section: resume=<dir> makes <dir> Hydra's run directory (no stray new one),
+# and a resume does not rewrite the run's .hydra/ record with the resuming command line
+OmegaConf.register_new_resolver("osfd_run_dir", lambda resume, default: _resume_path(resume) or default,
+                                replace=True)
+OmegaConf.register_new_resolver("osfd_hydra_subdir", lambda resume: None if resume else ".hydra", replace=True)
 
 
 def make_learner(cfg: DictConfig, env):
     """Networks and the TorchRL learner for ``cfg.algo`` on ``env``'s specs."""
     resolve_backbone(cfg)  # model.backbone=auto: the env's choice (train() resolves it before saving the config)
+    check_finite = bool(cfg.get("check_finite", True))  # NaN/inf guard on batches, losses, gradient norms
     obs_shape = env.observation_spec["observation"].shape[env.batch_dims:]
     spec = env.action_spec_unbatched
     family = cfg.model.family
@@ -44,16 +74,19 @@ def make_learner(cfg: DictConfig, env):
         actor = build_model(cfg.model, obs_shape, n_out, out_key="params" if continuous else "logits",
                             state_prefix="actor")
         critic = build_model(cfg.model, obs_shape, 1, out_key="state_value", state_prefix="critic")
-        return make_ppo_learner(cfg.algo, actor, critic, spec, continuous, family)
+        return make_ppo_learner(cfg.algo, actor, critic, spec, continuous, family, check_finite=check_finite)
     if not isinstance(spec, OneHot):
         raise ConfigError(f"algo={cfg.algo.name} needs a discrete action space; env {cfg.env.label} has "
                           f"{type(spec).__name__} actions (use algo=ppo)")
     net = build_model(cfg.model, obs_shape, spec.shape[-1])
     state_keys = [k for k in net.in_keys if k not in ("observation", "is_init")]  # LIF or LSTM state
-    return make_q_learner(cfg.algo, net, spec, state_keys, family)
+    return make_q_learner(cfg.algo, net, spec, state_keys, family, check_finite=check_finite)
 
 
 def make_collector(cfg: DictConfig, policy, remaining: int):
+    """``collector.num_envs`` envs, ``collector.frames_per_batch`` frames a batch; under algo=ppo the batch is
+    ``[algo.num_envs, algo.rollout_len]`` (conf/algo/ppo.yaml points the collector's keys at it, and
+    ``validate_config`` refuses a collector value that disagrees)."""
     ppo = cfg.algo.name == "ppo"
     num_envs = cfg.algo.num_envs if ppo else int(cfg.collector.num_envs)
     continuous = bool(cfg.algo.get("continuous", False))
@@ -82,16 +115,6 @@ def make_logger(cfg: DictConfig, run_dir: Path):
     raise ConfigError(f"logger.backend must be csv, tensorboard or wandb, got {backend!r}")
 
 
-def save_checkpoint(path: Path, learner, counters: dict, cfg: DictConfig) -> None:
-    state = {"learner": learner.state_dict(), "counters": counters,
-             "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}}
-    if cfg.checkpoint.replay_buffer and hasattr(learner, "buffer"):
-        learner.buffer.dumps(str(path.parent / "replay_buffer"))
-    tmp = path.with_suffix(".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)  # atomic: a crash never leaves half a checkpoint
-
-
 def membrane_snapshot(core, data, prefix: str, n: int = 2000) -> dict[str, torch.Tensor]:
     """Up to ``n`` residual membrane values per LIF layer from a collected batch."""
     return {f"{prefix}lif{i}": data["next", k].flatten()[:n].clone() for i, k in enumerate(core.membrane_keys)}
@@ -107,30 +130,44 @@ def episode_stats(data) -> dict[str, list[float]]:
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
+    """Train in ``run_dir``, held exclusively (an OS lock) while it runs; returns the evaluation."""
+    validate_config(cfg)  # every value, once, before anything is built or written (ConfigError)
+    run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    ckpt_path = run_dir / CHECKPOINT
-    if cfg.resume and not ckpt_path.exists():
-        raise ConfigError(f"resume: no {CHECKPOINT} in {run_dir}")
+    with RunLock(run_dir):
+        return _train(cfg, run_dir)
+
+
+def _train(cfg: DictConfig, run_dir: Path) -> dict:
+    resolve_backbone(cfg)
+    if cfg.resume:  # the run's own config (main() makes it so); nothing is written before the checkpoint loads
+        if not (run_dir / CHECKPOINT).exists():
+            raise ConfigError(f"resume: no {CHECKPOINT} in {run_dir} (a run stopped before its first checkpoint "
+                              "cannot be resumed: start it anew in a new directory)")
+        saved = check_same_config(cfg, run_dir)
+    else:
+        check_fresh(run_dir)
     torch.set_num_threads(int(cfg.threads))
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
-    resolve_backbone(cfg)
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-    (run_dir / "run.json").write_text(json.dumps(run_info(cfg), indent=2))
 
     probe = build_env(cfg.env, cfg.seed, 1, bool(cfg.algo.get("continuous", False)))
     learner = make_learner(cfg, probe)
     counters = {"frames": 0, "episodes": 0, "wall_time": 0.0}
     if cfg.resume:
-        state = torch.load(ckpt_path, weights_only=False)
-        learner.load_state_dict(state["learner"])
-        counters = state["counters"]
-        torch.set_rng_state(state["rng"]["torch"])
-        np.random.set_state(state["rng"]["numpy"])
-        random.setstate(state["rng"]["python"])
-        if cfg.checkpoint.replay_buffer and hasattr(learner, "buffer") and (run_dir / "replay_buffer").exists():
-            learner.buffer.loads(str(run_dir / "replay_buffer"))
+        counters = load_checkpoint(run_dir, learner, replay=bool(cfg.checkpoint.replay_buffer))
+        if int(cfg.total_frames) < counters["frames"]:
+            raise ConfigError(f"total_frames={cfg.total_frames}: the run in {run_dir} has trained "
+                              f"{counters['frames']} frames already (resume can extend a run, not shorten it)")
+        remove_stale_temps(run_dir)  # a killed run's unfinished temp files
+        if int(cfg.total_frames) != int(saved.total_frames):  # extended: from now on the run's config says so
+            saved.total_frames = int(cfg.total_frames)
+            write_text(run_dir / "config.yaml", OmegaConf.to_yaml(saved, resolve=True))
+        print(f"resume: {run_dir} from frame {counters['frames']} of {cfg.total_frames}", file=sys.stderr)
+    else:
+        write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        write_text(run_dir / "run.json", json.dumps(run_info(cfg), indent=2))
     cores = find_cores(learner.policy)
     prefixes = ["actor_", "critic_"] if cfg.algo.name == "ppo" else [""]
     extra = []
@@ -138,8 +175,14 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         for i in range(len(core.synapses)):
             extra += [f"{prefix}rate_l{i}", f"{prefix}tau_l{i}"]
     metrics = MetricsCSV(run_dir / "metrics.csv", extra)
-    if cfg.resume:
-        metrics.truncate_after(counters["frames"])
+    if cfg.resume:  # rows logged after the checkpoint are redone: drop them (and any torn or bad line)
+        dropped = metrics.truncate_after(counters["frames"]) + truncate_logger_files(run_dir / "logs",
+                                                                                     counters["frames"])
+        for line in dropped:
+            print(f"warning: resume dropped {line}", file=sys.stderr)
+        if cfg.logger.backend != "csv":
+            print(f"warning: logger.backend={cfg.logger.backend} keeps what it logged after frame "
+                  f"{counters['frames']} (it cannot be cut back); metrics.csv is the run's record", file=sys.stderr)
     logger = make_logger(cfg, run_dir)
 
     total = int(cfg.total_frames)
@@ -159,6 +202,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         if counters["frames"] >= total:
             break
         counters["frames"] += data.numel()
+        pause_point("collection", counters["frames"])
         eps = episode_stats(data)
         counters["episodes"] += len(eps["returns"])
         for k in ("returns", "lengths", "success"):
@@ -197,33 +241,29 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
             next_log += cfg.logger.log_interval
         if next_ckpt is not None and counters["frames"] >= next_ckpt:
             counters["wall_time"] = time.time() - start
-            save_checkpoint(ckpt_path, learner, counters, cfg)
+            save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer))
             next_ckpt += cfg.checkpoint.interval
-        stop = cfg.debug.stop_after_frames
-        if stop is not None and counters["frames"] >= stop:
-            bar.close()
-            sys.stdout.flush()
-            os._exit(3)  # simulated crash: no shutdown, no final files
     bar.close()
     collector.shutdown()
     counters["wall_time"] = time.time() - start
-    save_checkpoint(ckpt_path, learner, counters, cfg)
+    save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer))
     if snapshots:  # membrane distributions at a few points of training (first, middle, last log rows)
         keep = sorted(snapshots)
         keep = sorted({keep[0], keep[len(keep) // 2], keep[-1]})
-        torch.save({f: snapshots[f] for f in keep}, run_dir / "membranes_training.pt")
+        write_torch(run_dir / "membranes_training.pt", {f: snapshots[f] for f in keep})
 
     eval_env = build_env(cfg.env, cfg.seed + 10_000, 1, bool(cfg.algo.get("continuous", False)))
     with EnergyMeter(learner.eval_policy) as meter:  # real synaptic operations of the evaluation episodes
+        pause_point("evaluation", counters["frames"])
         result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps)
     result["energy"] = meter.summary()
     result["energy"]["energy_uj_per_episode"] = (result["energy"]["energy_pj_per_decision"] * 1e-6
                                                  * result["energy"]["decisions"] / max(result["episodes"], 1))
     if meter.membranes():
-        torch.save(meter.membranes(), run_dir / "membranes.pt")
+        write_torch(run_dir / "membranes.pt", meter.membranes())
     result.update(frames=counters["frames"], algo=cfg.algo.name, model=cfg.model.family, env=cfg.env.label,
                   seed=cfg.seed, wall_time=counters["wall_time"])
-    (run_dir / "eval.json").write_text(json.dumps(result, indent=2))
+    write_text(run_dir / "eval.json", json.dumps(result, indent=2))
     plot_learning_curve(run_dir / "metrics.csv", run_dir / "learning_curve.png",
                         f"{cfg.algo.name} / {cfg.model.family} / {cfg.env.label} / seed {cfg.seed}")
     succ = f", success {result['success_rate']:.0%}" if "success_rate" in result else ""
@@ -234,7 +274,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def run_info(cfg: DictConfig) -> dict:
-    """The package commit and the command that re-runs this run alone."""
+    """The package commit, the command that re-runs this run alone and its config-group choices (which
+    a resume checks a group override such as ``model=ann`` against)."""
     import subprocess
 
     try:
@@ -243,17 +284,27 @@ def run_info(cfg: DictConfig) -> dict:
     except (OSError, subprocess.SubprocessError):
         commit = None
     try:
-        from hydra.core.hydra_config import HydraConfig
-
-        overrides = [o for o in HydraConfig.get().overrides.task if not o.startswith(("hydra.", "resume"))]
+        overrides, choices = hydra_overrides()
+        overrides = [o for o in overrides if not o.startswith(("hydra.", "resume"))]
     except ValueError:  # composed without @hydra.main (tests, notebooks)
         overrides = [f"algo={cfg.algo.name}", f"model={cfg.model.family}", f"seed={cfg.seed}"]
-    return {"commit": commit, "command": " ".join(["python -m osfd_torchrl.train", *overrides])}
+        choices = None
+    return {"commit": commit, "command": " ".join(["python -m osfd_torchrl.train", *overrides]),
+            "choices": choices}
+
+
+def hydra_overrides() -> tuple[list[str], dict[str, str]]:
+    """The command line's overrides and the options of the project's config groups (algo, model, env)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    hc = HydraConfig.get()
+    choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
+    return list(hc.overrides.task), choices
 
 
 def run_directory(cfg: DictConfig) -> Path:
-    if cfg.resume and cfg.resume is not True and str(cfg.resume).lower() != "true":
-        return Path(str(cfg.resume))
+    if _resume_path(cfg.resume):
+        return Path(_resume_path(cfg.resume))
     from hydra.core.hydra_config import HydraConfig
 
     return Path(HydraConfig.get().runtime.output_dir)
@@ -262,10 +313,16 @@ def run_directory(cfg: DictConfig) -> Path:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> float | None:
     try:
-        result = train(cfg, run_directory(cfg))
-    except ConfigError as err:
+        run_dir = run_directory(cfg)
+        if cfg.resume:  # the run's own config.yaml; a conflicting override is refused
+            cfg = resumed_config(cfg, run_dir, *hydra_overrides())
+        result = train(cfg, run_dir)
+    except ConfigError as err:  # a bad value or combination: nothing was trained
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
+    except NonFiniteError as err:  # check_finite: a NaN/inf in a batch, a loss or a gradient norm
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(1)
     return result["mean"]
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from osfd_torchrl.report import ReportError, find_runs, write_report
+from osfd_torchrl.report import ReportError, find_runs, load_run, scan_runs, write_report
 from osfd_torchrl.report.tables import iqm_ci
 
 
@@ -65,14 +65,56 @@ def test_tau_ablation_and_radius_sweep_appear_when_the_sweep_has_them(tmp_path):
 def test_a_malformed_metrics_file_is_named(tmp_path):
     d = make_run(tmp_path, "bad", ret=0.5)
     (d / "metrics.csv").write_text("frames,return_mean\n1000,abc\n")
-    with pytest.raises(ReportError, match=r"bad/metrics.csv: line 2"):
-        find_runs(tmp_path)
+    with pytest.raises(ReportError, match=r"bad/metrics.csv: line 2: not a number: return_mean='abc'"):
+        load_run(d)
     (d / "metrics.csv").write_text("step,value\n1,2\n")
     with pytest.raises(ReportError, match=r"bad/metrics.csv: not a metrics file"):
-        find_runs(tmp_path)
+        load_run(d)
     (d / "metrics.csv").write_text("frames,return_mean\n1000,0.5,7\n")
-    with pytest.raises(ReportError, match=r"line 2 has"):
-        find_runs(tmp_path)
+    with pytest.raises(ReportError, match=r"line 2: 3 fields, the header has 2"):
+        load_run(d)
+    (d / "metrics.csv").write_text("frames,return_mean\n1000,0.5\n2000,0.")
+    with pytest.raises(ReportError, match=r"line 3: unfinished last line"):
+        load_run(d)
+
+
+def test_one_bad_run_is_skipped_and_named_and_the_report_covers_the_rest(tmp_path):
+    for seed, ret in enumerate([0.2, 0.4]):
+        make_run(tmp_path, f"osfd{seed}", seed=seed, ret=ret)
+    bad = make_run(tmp_path, "osfd2", seed=2, ret=0.9)
+    (bad / "metrics.csv").write_text("frames,return_mean,success_rate\n1000,0.5,0.5\n2000,0.8")  # torn by a kill
+    broken = make_run(tmp_path, "osfd3", seed=3, ret=0.9)
+    (broken / "eval.json").write_text("{not json")
+    with pytest.warns(UserWarning, match=r"run skipped: .*osfd2/metrics.csv: line 3: unfinished last line"):
+        runs = find_runs(tmp_path)
+    assert [r.path.name for r in runs] == ["osfd0", "osfd1"]
+    report = write_report(tmp_path, tmp_path / "out").read_text()
+    assert "| maze-u_shape r=1 | dqn-osfd | 0.300 ± 0.100 |" in report  # the two good runs only
+    assert "2 skipped (unreadable, see below)" in report and "## Skipped runs" in report
+    assert "osfd2/metrics.csv: line 3: unfinished last line" in report and "osfd3/eval.json" in report
+
+
+def test_the_command_line_warns_of_a_skipped_run_and_writes_the_report(tmp_path):
+    import subprocess
+    import sys
+
+    make_run(tmp_path, "good", ret=0.5)
+    bad = make_run(tmp_path, "bad", seed=1, ret=0.5)
+    (bad / "metrics.csv").write_text("frames,return_mean\n1000,abc\n")
+    proc = subprocess.run([sys.executable, "-m", "osfd_torchrl.report", str(tmp_path)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "warning: run skipped: " in proc.stderr and "bad/metrics.csv: line 2" in proc.stderr
+    assert (tmp_path / "report" / "report.md").exists()
+
+
+def test_two_runs_with_the_same_seed_in_one_cell_are_refused(tmp_path):
+    make_run(tmp_path, "a/seed0", seed=0, ret=0.2)
+    make_run(tmp_path, "b/seed0", seed=0, ret=0.4)  # the same cell again: not a second seed
+    make_run(tmp_path, "ann/seed0", family="ann", seed=0, ret=0.4)  # another cell: fine
+    with pytest.raises(ReportError, match=r"a/seed0 and .*b/seed0 are both maze-u_shape r=1 / dqn-osfd with seed 0"):
+        scan_runs(tmp_path)
+    with pytest.raises(ReportError, match="with seed 0"):
+        write_report(tmp_path, tmp_path / "out")
 
 
 def test_no_runs_and_bad_eval_are_errors(tmp_path):
@@ -80,7 +122,7 @@ def test_no_runs_and_bad_eval_are_errors(tmp_path):
         find_runs(tmp_path)
     d = make_run(tmp_path, "r", ret=0.5)
     (d / "eval.json").write_text("{not json")
-    with pytest.raises(ReportError, match=r"r/eval.json"):
+    with pytest.raises(ReportError, match=r"no readable run; .*r/eval.json"):
         find_runs(tmp_path)
 
 

@@ -1,4 +1,5 @@
-"""The training entry point: every algo x family trains, runs are reproducible, resume, sweeps, errors."""
+"""The training entry point: every algo x family trains, runs are reproducible, sweeps, errors (resume and
+kills: tests/test_resume.py, tests/test_faults.py)."""
 
 import csv
 import json
@@ -85,13 +86,13 @@ def test_slices_replay_with_burn_in_and_half_precision_state(tmp_path):
     assert float(rows(tmp_path)[-1]["updates"]) > 0
 
 
-def test_incompatible_combinations_say_why():
+def test_incompatible_combinations_say_why(tmp_path):
     with pytest.raises(ConfigError, match="needs a discrete action space"):
-        train(cfg_of("algo=dqn", "env=gym", "env.id=Pendulum-v1", *FAST), Path("/tmp/never"))
+        train(cfg_of("algo=dqn", "env=gym", "env.id=Pendulum-v1", *FAST), tmp_path / "a")
     with pytest.raises(ConfigError, match="model=drqn needs algo.replay.mode=slices"):
-        train(cfg_of("algo=dqn", "model=drqn", "algo.replay.mode=single", "env=cartpole", *FAST), Path("/tmp/never"))
+        train(cfg_of("algo=dqn", "model=drqn", "algo.replay.mode=single", "env=cartpole", *FAST), tmp_path / "b")
     with pytest.raises(ConfigError, match="resume: no checkpoint.pt"):
-        train(cfg_of("env=cartpole", "resume=true", *FAST), Path("/tmp/osfd-empty-run"))
+        train(cfg_of("env=cartpole", "resume=true", *FAST), tmp_path / "empty")
 
 
 def _cli(*args, timeout=300, check=True):
@@ -102,29 +103,16 @@ def _cli(*args, timeout=300, check=True):
     return proc
 
 
-def test_unknown_choice_prints_hydras_list_and_bad_combination_one_line():
+def test_unknown_choice_prints_hydras_list_and_bad_combination_one_line(tmp_path):
     proc = _cli("algo=a2c", check=False)
     assert proc.returncode != 0 and "Available options" in proc.stderr and "ppo" in proc.stderr
     proc = _cli("model=lstm", check=False)
     assert "Available options" in proc.stderr and "osfd_fixed" in proc.stderr
     proc = _cli("env=bigMaze", check=False)
     assert "Available options" in proc.stderr and "mediumClassic" in proc.stderr
-    proc = _cli("algo=sarsa", "env=gym", "env.id=Pendulum-v1", "hydra.run.dir=/tmp/osfd-bad", check=False)
+    proc = _cli("algo=sarsa", "env=gym", "env.id=Pendulum-v1", f"hydra.run.dir={tmp_path / 'bad'}", check=False)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines()[-1].startswith("error: algo=sarsa needs a discrete action space")
-
-
-def test_kill_and_resume_continue_the_frame_counter_and_the_csv(tmp_path):
-    run = tmp_path / "run"
-    args = ["algo=dqn", "model=osfd", "env=cartpole", "total_frames=600", *FAST, "checkpoint.interval=200",
-            *Q_FAST, f"hydra.run.dir={run}"]
-    crashed = _cli(*args, "debug.stop_after_frames=450", check=False)
-    assert crashed.returncode == 3 and not (run / "eval.json").exists()
-    assert [int(r["frames"]) for r in rows(run)] == [100, 200, 300, 400]
-    _cli(*args, "resume=true")
-    frames = [int(r["frames"]) for r in rows(run)]
-    assert frames == [100, 200, 300, 400, 500, 600], frames  # rows after the checkpoint were redone once
-    assert json.loads((run / "eval.json").read_text())["frames"] == 600
 
 
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])

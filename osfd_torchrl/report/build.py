@@ -2,7 +2,9 @@
 
 Writes ``report.md`` and PNG figures into ``DIR`` (default ``<RUN_OR_SWEEP_DIR>/report``). Runs that
 have not finished (no ``eval.json``: still going, or crashed) are counted and flagged in the tables,
-never averaged in.
+never averaged in. A run with an unreadable file (a torn or non-numeric metrics line, bad JSON) is left
+out, named with its file and line under "Skipped runs" and on stderr; the report covers the rest. Two
+runs of one cell with the same seed stop the report (they would count as two seeds).
 """
 
 from __future__ import annotations
@@ -12,19 +14,23 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .collect import ReportError, find_runs
+from .collect import ReportError, Skipped, scan_runs
 from .plots import curves, membrane_plot, membrane_training_plot, sweep_plot
 from .tables import energy_table, results_table, tau_ablation_table
 
 
-def write_report(root: Path, out: Path) -> Path:
-    runs = find_runs(root)
+def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) -> Path:
+    """``skipped``, when given, receives the runs left out (unreadable files)."""
+    runs, left_out = scan_runs(root)
+    if skipped is not None:
+        skipped.extend(left_out)
     out.mkdir(parents=True, exist_ok=True)
     unfinished = [r for r in runs if not r.finished]
     parts = [f"# Report: {root}", "",
              f"{len(runs)} runs, {len(runs) - len(unfinished)} finished"
              + (f"; not finished (running or crashed): {', '.join(str(r.path) for r in unfinished)}"
-                if unfinished else "") + ".", "",
+                if unfinished else "") + (f"; {len(left_out)} skipped (unreadable, see below)" if left_out else "")
+             + ".", "",
              "## Final evaluation", "",
              "Per run: the mean return of the final policy's deterministic evaluation episodes; here the "
              "mean ± std over seeds and the interquartile mean with a 95% stratified-bootstrap interval "
@@ -33,6 +39,9 @@ def write_report(root: Path, out: Path) -> Path:
     if tau:
         parts += ["## Leak ablation (fixed tau vs adaptive)", "", tau, ""]
     parts += ["## Energy per decision (evaluation episodes)", "", energy_table(runs), ""]
+    if left_out:
+        parts += ["## Skipped runs", "", "Left out of every table and figure: a file of theirs cannot be read.", ""]
+        parts += [f"- `{s.path}`: {s.reason}" for s in left_out] + [""]
     figures = [("learning_curves.png", "Learning curves", curves(runs, "return_mean", out / "learning_curves.png",
                                                                   "episode return")),
                ("success_curves.png", "Success rate", curves(runs, "success_rate", out / "success_curves.png",
@@ -73,11 +82,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("root", type=Path, help="a run directory or a sweep directory")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default: ROOT/report)")
     args = parser.parse_args(argv)
+    skipped: list[Skipped] = []
     try:
-        path = write_report(args.root, args.out or args.root / "report")
+        path = write_report(args.root, args.out or args.root / "report", skipped)
     except ReportError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    for s in skipped:
+        print(f"warning: run skipped: {s.reason}", file=sys.stderr)
     print(f"wrote {path}")
     return 0
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-import csv
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+
+from ..training.metrics import read_table
 
 
 class ReportError(ValueError):
@@ -59,54 +61,89 @@ class Run:
 def _read_metrics(path: Path) -> list[dict[str, float]]:
     if not path.exists():
         return []
-    try:
-        with path.open() as f:
-            reader = csv.DictReader(f)
-            if reader.fieldnames is None or "frames" not in reader.fieldnames:
-                raise ReportError(f"{path}: not a metrics file (no 'frames' column in the header)")
-            rows = []
-            for line, row in enumerate(reader, start=2):
-                if None in row or any(v is None for v in row.values()):
-                    raise ReportError(f"{path}: line {line} has {len(row) - (None in row)} fields, "
-                                      f"the header has {len(reader.fieldnames)}")
-                try:
-                    rows.append({k: float(v) for k, v in row.items() if v != ""})
-                except ValueError as err:
-                    raise ReportError(f"{path}: line {line}: {err}") from None
-            return rows
-    except (UnicodeDecodeError, csv.Error) as err:
-        raise ReportError(f"{path}: {err}") from None
+    table = read_table(path)
+    if "frames" not in table.header:
+        raise ReportError(f"{path}: not a metrics file (no 'frames' column in the header)")
+    if table.problems:  # the training side drops such lines on resume; here the run is set aside
+        line, why = table.problems[0]
+        more = f" (and {len(table.problems) - 1} more bad lines)" if len(table.problems) > 1 else ""
+        raise ReportError(f"{path}: line {line}: {why}{more}")
+    return [{k: float(v) for k, v in row.items() if v != ""} for _, row in table.rows]
 
 
 def load_run(path: Path) -> Run:
+    """One run; an unreadable file raises ``ReportError`` naming it (and the line)."""
     path = Path(path)
     cfg_file = path / "config.yaml"
     try:
         config = yaml.safe_load(cfg_file.read_text())
-    except yaml.YAMLError as err:
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
         raise ReportError(f"{cfg_file}: {err}") from None
     if not isinstance(config, dict) or not {"algo", "model", "env"} <= set(config):
         raise ReportError(f"{cfg_file}: not an osfd_torchrl run config (needs algo, model and env)")
-    ev = None
-    eval_file = path / "eval.json"
-    if eval_file.exists():
-        try:
-            ev = json.loads(eval_file.read_text())
-        except json.JSONDecodeError as err:
-            raise ReportError(f"{eval_file}: {err}") from None
-        if "mean" not in ev:
-            raise ReportError(f"{eval_file}: no 'mean' entry")
-    info_file = path / "run.json"
-    info = json.loads(info_file.read_text()) if info_file.exists() else None
+    ev = _read_json(path / "eval.json")
+    if ev is not None and "mean" not in ev:
+        raise ReportError(f"{path / 'eval.json'}: no 'mean' entry")
+    info = _read_json(path / "run.json")
     return Run(path, config, _read_metrics(path / "metrics.csv"), ev, info)
 
 
-def find_runs(root: Path) -> list[Run]:
-    """Every run below ``root`` (or ``root`` itself), sorted by path."""
+def _read_json(path: Path) -> dict | None:
+    if not path.exists():
+        return None
+    try:
+        out = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ReportError(f"{path}: {err}") from None
+    if not isinstance(out, dict):
+        raise ReportError(f"{path}: not a JSON object")
+    return out
+
+
+@dataclass
+class Skipped:
+    """A run left out of the report, and why (the file and line)."""
+
+    path: Path
+    reason: str
+
+
+def scan_runs(root: Path) -> tuple[list[Run], list[Skipped]]:
+    """Every readable run below ``root`` (or ``root`` itself), sorted by path, and the unreadable ones
+    set aside with their reason: one bad run does not stop the report on the rest. Two runs of one
+    report cell with the same seed are refused (``ReportError``): they would count as two seeds."""
     root = Path(root)
     if not root.exists():
         raise ReportError(f"{root}: no such directory")
     dirs = sorted({p.parent for p in root.rglob("config.yaml") if ".hydra" not in p.parts})
     if not dirs:
         raise ReportError(f"{root}: no run found (a run directory holds config.yaml)")
-    return [load_run(d) for d in dirs]
+    runs, skipped = [], []
+    for d in dirs:
+        try:
+            runs.append(load_run(d))
+        except ReportError as err:
+            skipped.append(Skipped(d, str(err)))
+    if not runs:
+        raise ReportError(f"{root}: no readable run; " + "; ".join(s.reason for s in skipped))
+    check_distinct_seeds(runs)
+    return runs, skipped
+
+
+def check_distinct_seeds(runs: list[Run]) -> None:
+    """The tables aggregate a cell (env, method) over its runs as seeds: a seed may appear once."""
+    seen: dict[tuple[str, str, int], Run] = {}
+    for r in runs:
+        key = (r.env, r.method, r.seed)
+        if key in seen:
+            raise ReportError(f"{seen[key].path} and {r.path} are both {r.env} / {r.method} with seed {r.seed}: "
+                              "a cell would count them as two seeds; keep one, or rerun one with another seed")
+        seen[key] = r
+
+
+def find_runs(root: Path) -> list[Run]:
+    """The readable runs of ``scan_runs``; each set-aside run is a warning naming its file and line."""
+    runs, skipped = scan_runs(root)
+    for s in skipped:
+        warnings.warn(f"run skipped: {s.reason}", stacklevel=2)
+    return runs

@@ -1,0 +1,159 @@
+"""Checkpoints that load with ``torch.load(..., weights_only=True)``: nothing in a run directory is
+unpickled into code, so a crafted ``checkpoint.pt`` cannot run anything on ``resume``.
+
+``checkpoint.pt`` holds the learner's state dict, the counters and the torch / numpy / python RNG
+states as tensors and plain lists and numbers. With ``checkpoint.replay_buffer=true`` the replay
+buffer's items go to their own file, ``replay_buffer.<frames>.<token>.pt``: the stored tensors
+(``storage[:len]``, plain tensors in nested dicts) and the writer's cursor and write count as ints;
+no TorchRL ``dumps`` (its metadata is pickled).
+
+Write order, so that a SIGKILL anywhere leaves a checkpoint and the buffer it names:
+1. the buffer to a temp file, renamed to a name no other checkpoint uses;
+2. ``checkpoint.pt`` to a temp file, renamed over the old one; it names its buffer file and the
+   item count, cursor and write count that file must have;
+3. the buffer files no checkpoint names any more are removed.
+On load, a buffer file that disagrees with its checkpoint is an error, never silently accepted.
+"""
+
+from __future__ import annotations
+
+import pickle
+import random
+import secrets
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from ..errors import ConfigError
+from .run_dir import replace_atomically
+
+CHECKPOINT = "checkpoint.pt"
+REPLAY_PREFIX = "replay_buffer."
+FORMAT = 2  # 1: the pickled format of earlier versions (numpy RNG objects, TorchRL buffer dumps)
+
+
+def rng_state() -> dict:
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, internal, gauss_next = random.getstate()
+    return {"torch": torch.get_rng_state(),
+            "numpy": {"kind": str(kind), "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
+                      "has_gauss": int(has_gauss), "gauss": float(gauss)},
+            "python": {"version": int(version), "state": list(internal), "gauss_next": gauss_next}}
+
+
+def set_rng_state(state: dict) -> None:
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
+    p = state["python"]
+    random.setstate((p["version"], tuple(p["state"]), p["gauss_next"]))
+
+
+def safe_load(path: Path) -> dict:
+    """``torch.load(weights_only=True)``; anything else in the file is refused with one line."""
+    try:
+        state = torch.load(path, weights_only=True)
+    except pickle.UnpicklingError as err:
+        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+        why = next((ln for ln in lines if "GLOBAL" in ln or "Unsupported" in ln), lines[-1] if lines else "")
+        raise ConfigError(f"resume: {path} holds more than tensors and plain values, refused unread "
+                          f"(torch.load weights_only=True: {why}); checkpoints of versions before format "
+                          f"{FORMAT} (pickled RNG state) cannot be resumed") from None
+    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile) as err:
+        raise ConfigError(f"resume: {path} is not a readable checkpoint ({type(err).__name__}: "
+                          f"{str(err).strip().splitlines()[0] if str(err).strip() else ''})") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        got = state.get("format", 1) if isinstance(state, dict) else type(state).__name__
+        raise ConfigError(f"resume: {path} has checkpoint format {got}, this version reads format {FORMAT} "
+                          "(start the run anew)")
+    return state
+
+
+def _save(obj: dict, path: Path, point: str, frames: int) -> None:
+    replace_atomically(path, lambda f: torch.save(obj, f), point=point, frames=frames)
+
+
+def save_replay(run_dir: Path, buffer, frames: int) -> dict:
+    """The buffer's items and writer cursor to a new file; returns what the checkpoint records of it."""
+    n = len(buffer)
+    data = buffer.storage[:n].clone().to_dict() if n else {}
+    writer = buffer.writer.state_dict()
+    meta = {"file": f"{REPLAY_PREFIX}{frames}.{secrets.token_hex(4)}.pt", "frames": int(frames), "items": n,
+            "cursor": int(writer["_cursor"]), "write_count": int(writer["_write_count"])}
+    _save({"format": FORMAT, **meta, "data": data}, Path(run_dir) / meta["file"], "replay_dump", frames)
+    return meta
+
+
+def load_replay(run_dir: Path, buffer, meta: dict) -> None:
+    name = str(meta.get("file", ""))
+    if Path(name).name != name or not name.startswith(REPLAY_PREFIX):
+        raise ConfigError(f"resume: {CHECKPOINT} names the replay buffer file {name!r}, not one this run writes")
+    path = Path(run_dir) / name
+    if not path.exists():
+        raise ConfigError(f"resume: {path} (the replay buffer of {CHECKPOINT}) is missing")
+    state = safe_load(path)
+    data = state.get("data", {})
+    lengths = sorted({len(v) for v in _leaves(data)})
+    fields = ("frames", "items", "cursor", "write_count")
+    if any(state.get(k) != meta[k] for k in fields) or lengths != ([meta["items"]] if meta["items"] else []):
+        held = "/".join(map(str, lengths)) or "0"
+        raise ConfigError(f"resume: the replay buffer {path.name} holds {held} items (frames {state.get('frames')}, "
+                          f"cursor {state.get('cursor')}, written {state.get('write_count')}) but {CHECKPOINT} "
+                          f"expects {meta['items']} (frames {meta['frames']}, cursor {meta['cursor']}, written "
+                          f"{meta['write_count']})")
+    n = meta["items"]
+    if n > buffer.storage.max_size:
+        raise ConfigError(f"resume: the replay buffer {path.name} holds {n} items, more than algo.buffer_size="
+                          f"{buffer.storage.max_size}")
+    if n:
+        buffer.extend(TensorDict(data, batch_size=[n]))  # items back at indices 0..n-1, as they were stored
+    buffer.writer.load_state_dict({"_cursor": meta["cursor"], "_write_count": meta["write_count"]})
+    if len(buffer) != n:
+        raise ConfigError(f"resume: the replay buffer {path.name} loaded {len(buffer)} items, {CHECKPOINT} "
+                          f"expects {n}")
+
+
+def _leaves(d: dict):
+    for v in d.values():
+        if isinstance(v, dict):
+            yield from _leaves(v)
+        else:
+            yield v
+
+
+def save_checkpoint(run_dir: Path, learner, counters: dict, replay: bool) -> None:
+    run_dir = Path(run_dir)
+    frames = int(counters["frames"])
+    buffer = getattr(learner, "buffer", None) if replay else None
+    meta = save_replay(run_dir, buffer, frames) if buffer is not None else None
+    state = {"format": FORMAT, "learner": learner.state_dict(), "counters": dict(counters), "rng": rng_state(),
+             "replay": meta}
+    _save(state, run_dir / CHECKPOINT, "checkpoint", frames)
+    for old in run_dir.glob(f"{REPLAY_PREFIX}*.pt"):  # files no checkpoint names any more
+        if meta is None or old.name != meta["file"]:
+            old.unlink(missing_ok=True)
+
+
+def load_checkpoint(run_dir: Path, learner, replay: bool) -> dict:
+    """Restore ``learner``, the RNGs and (``replay``) the replay buffer; returns the counters."""
+    path = Path(run_dir) / CHECKPOINT
+    if not path.exists():
+        raise ConfigError(f"resume: no {CHECKPOINT} in {run_dir} (a run stopped before its first checkpoint "
+                          "cannot be resumed: start it anew in a new directory)")
+    state = safe_load(path)
+    try:
+        learner.load_state_dict(state["learner"])
+    except (RuntimeError, KeyError, ValueError) as err:
+        first = str(err).strip().splitlines()[0]
+        raise ConfigError(f"resume: {path} does not fit the run's config ({type(err).__name__}: {first})") from None
+    set_rng_state(state["rng"])
+    buffer = getattr(learner, "buffer", None)
+    if replay and buffer is not None:
+        if state.get("replay") is None:
+            raise ConfigError(f"resume: {path} holds no replay buffer (checkpoint.replay_buffer was off when it "
+                              "was written)")
+        load_replay(run_dir, buffer, state["replay"])
+    return dict(state["counters"])
