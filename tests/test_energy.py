@@ -8,6 +8,7 @@ from torch import nn
 from osfd_torchrl.energy import E_AC_PJ, E_MAC_PJ, EnergyMeter, dense_ops, spike_ops
 from osfd_torchrl.models import FAMILIES, make_model
 from osfd_torchrl.modules import LIFCore
+from osfd_torchrl.spiking import LIFParameters
 
 
 def _td(model, n, shape):
@@ -27,7 +28,7 @@ def test_counts_are_exact_on_a_known_spike_pattern():
     with torch.no_grad():
         syn0.weight.copy_(torch.tensor([[2.0, 0, 0], [0, 2.0, 0], [0, 0, 2.0], [0, 0, 0]]))
         syn1.weight.copy_(torch.full((5, 4), 0.6))
-    core = LIFCore([syn0, syn1], ro, (3,), carry=False, tau=0.0)
+    core = LIFCore([syn0, syn1], ro, (3,), carry=False, params=LIFParameters(tau=0.0))
     x = torch.tensor([[1.0, 1.0, 0.0], [1.0, 0.0, 0.0]])  # layer 1 fires [1,1,0,0] and [1,0,0,0]
     with EnergyMeter(core) as meter:
         core(TensorDict({"observation": x}, [2]))

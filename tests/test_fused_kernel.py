@@ -5,23 +5,28 @@ import contextlib
 import pytest
 import torch
 
-from osfd_torchrl.spiking import ATan, Sigmoid
+from osfd_torchrl.spiking import ATan, LIFParameters, Sigmoid
+from osfd_torchrl.spiking import backend as B
 from osfd_torchrl.spiking import layer as L
 from osfd_torchrl.spiking import stack as S
 
+from helpers import requires_kernel
+
+pytestmark = requires_kernel
+
 CASES = [
     # name, feature shape, feature_dims, cfg
-    ("fixed", (12,), 1, L.LeakConfig(tau=0.5)),
-    ("adaptive", (12,), 1, L.LeakConfig(adaptive=True)),
-    ("adaptive-detach", (12,), 1, L.LeakConfig(adaptive=True, detach_reset=True, beta=3.0)),
-    ("per-neuron", (12,), 0, L.LeakConfig(adaptive=True)),
-    ("conv-layer", (3, 4, 4), 3, L.LeakConfig(adaptive=True, threshold=0.7)),
-    ("conv-channel", (3, 4, 4), 2, L.LeakConfig(adaptive=True, tau_min=0.2, tau_max=0.6)),
+    ("fixed", (12,), 1, LIFParameters(tau=0.5)),
+    ("adaptive", (12,), 1, LIFParameters(adaptive=True)),
+    ("adaptive-detach", (12,), 1, LIFParameters(adaptive=True, detach_reset=True, beta=3.0)),
+    ("per-neuron", (12,), 0, LIFParameters(adaptive=True)),
+    ("conv-layer", (3, 4, 4), 3, LIFParameters(adaptive=True, threshold=0.7)),
+    ("conv-channel", (3, 4, 4), 2, LIFParameters(adaptive=True, tau_min=0.2, tau_max=0.6)),
 ]
 
 
 def test_the_extension_builds_here():
-    assert L._FUSED and L._extension() is not None
+    assert B.unavailable_reason() is None and B.kernel() is not None
 
 
 def _inputs(shape, with_v=True, with_psi=True, with_keep=True, grad=True):
@@ -37,8 +42,8 @@ def _inputs(shape, with_v=True, with_psi=True, with_keep=True, grad=True):
 
 
 def _run(fused, c, v, psi, init, cfg, sur, fdims, monkeypatch):
-    monkeypatch.setattr(L, "_FUSED", fused)
-    assert L.can_fuse(c) == fused
+    monkeypatch.setattr(B, "_FUSED", fused)
+    assert B.can_fuse(c) == fused
     return L.layer_step(c, v, psi, init, cfg, sur, fdims)
 
 
@@ -68,7 +73,7 @@ def test_forward_and_backward_match_the_reference(name, shape, fdims, cfg, sur, 
 
 def test_acting_without_grad_matches_the_reference(monkeypatch):
     c, v, psi, keep = _inputs((64,), grad=False)
-    cfg = L.LeakConfig(adaptive=True)
+    cfg = LIFParameters(adaptive=True)
     with torch.no_grad():
         s_f, v_f = _run(True, c, v, psi, keep, cfg, ATan(), 1, monkeypatch)
         s_r, v_r = _run(False, c, v, psi, keep, cfg, ATan(), 1, monkeypatch)
@@ -80,22 +85,22 @@ def test_non_contiguous_inputs_are_read_correctly(monkeypatch):
     c, v, psi, _ = _inputs((8,), grad=False)
     big_v = torch.randn(5, 3, 8)
     big_v[:, 1] = v
-    cfg = L.LeakConfig(adaptive=True)
+    cfg = LIFParameters(adaptive=True)
     fused = _run(True, c, big_v[:, 1], psi, None, cfg, ATan(), 1, monkeypatch)
     ref = _run(False, c, v, psi, None, cfg, ATan(), 1, monkeypatch)
     torch.testing.assert_close(fused[1], ref[1], atol=1e-5, rtol=1e-5)
 
 
 def test_vmap_and_custom_surrogates_use_the_reference(monkeypatch):
-    monkeypatch.setattr(L, "_FUSED", True)
+    monkeypatch.setattr(B, "_FUSED", True)
     c, v, psi, _ = _inputs((8,), grad=False)
-    cfg = L.LeakConfig(adaptive=True)
+    cfg = LIFParameters(adaptive=True)
     out = torch.vmap(lambda ci, vi, pi: L.layer_step(ci[None], vi[None], pi[None], None, cfg, ATan(), 1)[1])(c, v, psi)
     ref = L.reference_layer_step(c, v, psi, None, cfg, ATan(), 1)[1]
     torch.testing.assert_close(out.squeeze(1), ref)
-    assert L.surrogate_kind(lambda x: (x > 0).float()) is None
+    assert B.surrogate_kind(lambda x: (x > 0).float()) is None
     with torch.no_grad():
-        assert not L.can_fuse(torch.zeros(3, dtype=torch.float64))
+        assert not B.can_fuse(torch.zeros(3, dtype=torch.float64))
 
 
 STACK_FAMILIES = [("qann", {}), ("snn", {"time_steps": 3}), ("osfd_fixed", {"tau": 0.7}), ("osfd", {}),
@@ -134,7 +139,7 @@ def test_acting_step_in_one_call_equals_the_layer_by_layer_step(family, opts, mo
     """Without autograd the core's step runs as one C++ call; same outputs and next states, bit for bit."""
     core, td = _stack_case(family, opts)
     calls = []
-    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
     with torch.no_grad():
         one_call = core(td.clone())
     assert calls == ["stack_forward"]
@@ -144,7 +149,7 @@ def test_acting_step_in_one_call_equals_the_layer_by_layer_step(family, opts, mo
     assert "stack_forward" not in calls and "lif_forward" in calls
     for key in [core.out_key, *[("next", k) for k in core.state_keys]]:
         torch.testing.assert_close(one_call[key], layered[key].detach(), rtol=0, atol=0)
-    monkeypatch.setattr(L, "_FUSED", False)
+    monkeypatch.setattr(B, "_FUSED", False)
     reference = core(td.clone())
     for key in [core.out_key, *[("next", k) for k in core.state_keys]]:
         torch.testing.assert_close(one_call[key], reference[key].detach(), rtol=1e-5, atol=1e-5)
@@ -154,7 +159,7 @@ def test_forward_hooks_on_synapses_still_fire_when_acting(monkeypatch):
     """A hook (EnergyMeter, diagnostics) sees every synapse call: the one-call step steps aside."""
     core, td = _stack_case("osfd", {})
     calls, seen = [], []
-    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
     handle = core.synapses[1].register_forward_hook(lambda m, a, out: seen.append(out.shape))
     with torch.no_grad():
         core(td)
@@ -203,7 +208,7 @@ def test_event_driven_synapse_equals_the_dense_linear(n, k, o, graded, bias):
     x[0] = 0.0  # a silent sample
     if graded:
         x = x * torch.randint(1, 4, (n, k)).float() / 3
-    ext = L._extension()
+    ext = B.kernel()
     with torch.no_grad():
         want = lin(x)
         for binary in (UNKNOWN, 0 if graded else 1):
@@ -215,7 +220,7 @@ def test_event_driven_synapse_equals_the_dense_linear(n, k, o, graded, bias):
 def test_synapse_runs_dense_on_dense_input_and_event_driven_on_sparse_spikes():
     torch.manual_seed(12)
     lin = torch.nn.Linear(512, 512)
-    ext = L._extension()
+    ext = B.kernel()
     with torch.no_grad():
         dense_input = torch.randn(64, 512)
         assert torch.equal(ext.synapse_forward(dense_input, lin.weight, lin.bias, AUTO, UNKNOWN), lin(dense_input))
@@ -230,7 +235,7 @@ def test_synapse_credits_the_dense_product_its_intra_op_threads():
     """45% firing at batch 64: event-driven on one thread, dense (multi-threaded at::linear) on two."""
     torch.manual_seed(17)
     lin = torch.nn.Linear(512, 512)
-    ext = L._extension()
+    ext = B.kernel()
     spikes = (torch.rand(64, 512) < 0.45).float()
     threads = torch.get_num_threads()
     try:
@@ -255,19 +260,14 @@ def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
     v = [torch.randn(64, 256) if core.state_keys else None for _ in range(2)]
     psi = [torch.randn(64, 256) if core.adaptive else None for _ in range(2)]
 
-    def step():
+    def step(mode):
         out, v_next, currents = S.fused_stack_step(x, core._synapse_tuple, core.readout, v, psi,
                                                    init if core.state_keys else None, core._groups,
-                                                   core.time_steps, core._leak_cfg)
+                                                   core.time_steps, core.params, B.SYNAPSE_MODE[mode])
         return [out, *v_next, *currents]
 
     with torch.no_grad():
-        events = step()
-        previous = S.set_event_synapses(False)
-        try:
-            dense = step()
-        finally:
-            S.set_event_synapses(previous)
+        events, dense = step("event"), step("dense")
     with _layer_by_layer(core):
         layered = core._decide(x, v, psi, init if core.state_keys else None)
     assert not torch.equal(events[-1], dense[-1])  # the second synapse's current: the event-driven sum ran
@@ -311,7 +311,7 @@ def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, op
         return [out[core.out_key].detach(), *[t.detach() for t in nexts]], grads
 
     calls = []
-    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
     fused_out, fused_grads = run(True)
     assert "stack_forward" in calls and "stack_backward" in calls and "lif_forward" not in calls
     calls.clear()
@@ -361,12 +361,12 @@ def test_a_core_without_read_out_trains_in_one_node_like_layer_by_layer(monkeypa
 
     torch.manual_seed(16)
     syn = [torch.nn.Linear(6, 12), torch.nn.Linear(12, 8, bias=False)]
-    core = LIFCore(syn, None, (6,), adaptive=True)
+    core = LIFCore(syn, None, (6,), params=LIFParameters(adaptive=True))
     td = TensorDict({"observation": torch.randn(5, 6), "is_init": torch.rand(5, 1) < 0.3}, [5])
     for k in core.state_keys:
         td[k] = torch.randn(5, *core._state_shapes[k])
     calls = []
-    monkeypatch.setattr(L, "_EXT", _Spy(L._extension(), calls))
+    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
     grads = []
     for one_node in (True, False):
         core.zero_grad()

@@ -1,4 +1,4 @@
-"""One factory for every model family (DESIGN §1): ``make_model(family, obs_shape, num_outputs)``.
+"""One factory for every model family (docs/design.md §1): ``make_model(family, obs_shape, num_outputs)``.
 
 The spiking families are configurations of ``LIFCore``, not copies:
 
@@ -16,6 +16,7 @@ drqn           LSTM   --          --         DRQN / DDRQN (TorchRL LSTMModule)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -27,12 +28,14 @@ from torch import nn
 from torchrl.modules import LSTMModule
 
 from ..modules import LIFCore
+from ..spiking.lif import LIFParameters
 from .backbones import hidden_width, make_synapses
 from .feedforward import FeedForward, relu_stack
 
 FAMILIES = ("ann", "qann", "snn", "osfd_fixed", "osfd", "drqn")
 
-_LIF_OPTIONS = {"threshold", "surrogate", "detach_reset"}
+_LIF_OPTIONS = {"threshold", "surrogate", "detach_reset", "backend", "synapse_backend"}
+_NEURON_FIELDS = {f.name for f in dataclasses.fields(LIFParameters)}
 # Options each family accepts beyond backbone/hidden_sizes/keys; anything else is an error.
 FAMILY_OPTIONS: dict[str, set[str]] = {
     "ann": set(),
@@ -45,17 +48,21 @@ FAMILY_OPTIONS: dict[str, set[str]] = {
 
 
 def _family_config(family: str, options: dict[str, Any]) -> dict[str, Any]:
-    """LIFCore keyword arguments that define a spiking family."""
-    cfg = dict(options)
+    """LIFCore keyword arguments that define a spiking family (the neuron's constants as ``params``)."""
+    cfg = {k: v for k, v in options.items() if k not in _NEURON_FIELDS}
+    neuron = {k: v for k, v in options.items() if k in _NEURON_FIELDS}
     if family == "qann":
-        cfg.update(carry=False, time_steps=1, tau=0.0)
+        cfg.update(carry=False, time_steps=1)
+        neuron.update(tau=0.0)
     elif family == "snn":
         cfg.setdefault("time_steps", 4)
         cfg.update(carry=False)
     elif family == "osfd_fixed":
         cfg.update(carry=True, time_steps=1)
     elif family == "osfd":
-        cfg.update(carry=True, time_steps=1, adaptive=True)
+        cfg.update(carry=True, time_steps=1)
+        neuron.update(adaptive=True)
+    cfg["params"] = LIFParameters(**neuron)
     return cfg
 
 

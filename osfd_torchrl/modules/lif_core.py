@@ -17,19 +17,44 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torch import nn
+
+# torch keeps the global forward hooks (nn.modules.module.register_module_forward_hook) in these
+# private dicts and has no public getter; the one-call steps must step aside while any is registered
+# (tests/test_fused_kernel.py::test_global_forward_hooks_send_the_step_to_the_layer_path fails if they move)
 from torch.nn.modules.module import _global_forward_hooks, _global_forward_pre_hooks
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import TensorDictPrimer
 from torchrl.modules import recurrent_mode as _global_recurrent_mode
 
-from ..spiking import check_tau_range, get_surrogate
-from ..spiking.layer import LeakConfig, can_fuse, fused_layer_step, reference_layer_step, surrogate_kind
+from ..spiking import backend as _backend
+from ..spiking import get_surrogate
+from ..spiking.layer import fused_layer_step, reference_layer_step
+from ..spiking.lif import LIFParameters
 from ..spiking.stack import fused_stack_step, fused_stack_train_step
+from ..spiking.surrogate import SpikeFn
 from .checks import bad_state_shape_error, check_input_shape, missing_state_error
 from .td_access import fast_get as _get
 from .td_access import fast_set as _set
 
 IS_INIT = "is_init"  # TorchRL's value estimators and InitTracker use this literal key
+
+
+class _ReadOnlyParam:
+    """``core.tau`` and friends: read from ``core.params``; assigning one is an error, not a silent no-op."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __get__(self, core, owner=None):
+        return self if core is None else getattr(core._params, self.name)
+
+    def __set__(self, core, value) -> None:
+        raise AttributeError(f"{type(core).__name__}.{self.name} is read-only: the neuron's constants are one "
+                             f"frozen LIFParameters (core.params); build a new core with "
+                             f"params=dataclasses.replace(core.params, {self.name}=...)")
 
 
 class LIFCore(TensorDictModuleBase):
@@ -47,16 +72,20 @@ class LIFCore(TensorDictModuleBase):
         in_key / out_key: input and output keys.
         state_prefix: state keys are ``f"{prefix}_v{l}"`` (membrane) and ``f"{prefix}_psi{l}"``
             (previous feature, adaptive leak only). Use distinct prefixes for actor and critic.
-        threshold: firing threshold ``theta`` (> 0).
-        tau: fixed leak factor in [0, 1] (ignored when ``adaptive``).
-        adaptive / tau_min / tau_max / beta: the adaptive leak of paper eq. 15.
+        params: the neuron's constants (threshold, fixed or adaptive leak of paper eq. 15,
+            detach_reset), one frozen ``LIFParameters``; read back as ``core.params`` (and read-only
+            properties such as ``core.tau``): build a new core to change them.
         tau_per_channel: one adaptive tau per channel (conv) or per neuron (linear) instead of one
             per sample and layer.
         time_steps: simulation steps per decision (1 for OSFD, T for a vanilla SNN).
         carry: keep the residual membrane across decisions (state keys); False resets every
             decision and makes the core stateless.
         surrogate: ``"atan"``, ``"sigmoid"`` or a callable spike function.
-        detach_reset: stop the gradient through the soft-reset term.
+        backend: ``"auto"`` (default: the fused C++ kernel wherever it can run, else the reference),
+            ``"reference"`` (PyTorch composition: any dtype/device, vmap, compile) or ``"fused"``
+            (the kernel or an error); see ``osfd_torchrl.spiking.backend`` and docs/design.md §6.
+        synapse_backend: how a fused linear core's acting step runs the synapses that see spikes:
+            ``"auto"`` (a cost model picks per call), ``"dense"`` or ``"event"`` (event-driven).
         default_recurrent_mode: mode used outside ``torchrl.modules.set_recurrent_mode``.
 
     Shapes: step mode takes any batch ``[*B]``; sequence mode takes ``[*B, T]`` with time last
@@ -73,51 +102,42 @@ class LIFCore(TensorDictModuleBase):
         in_key: NestedKey = "observation",
         out_key: NestedKey = "action_value",
         state_prefix: str = "lif",
-        threshold: float = 1.0,
-        tau: float = 0.5,
-        adaptive: bool = False,
-        tau_min: float = 0.1,
-        tau_max: float = 0.9,
-        beta: float = 5.0,
+        params: LIFParameters | None = None,
         tau_per_channel: bool = False,
         time_steps: int = 1,
         carry: bool = True,
-        surrogate: str = "atan",
-        detach_reset: bool = False,
+        surrogate: str | SpikeFn = "atan",
+        backend: str = "auto",
+        synapse_backend: str = "auto",
         default_recurrent_mode: bool = False,
     ) -> None:
         super().__init__()
         if len(synapses) == 0:
             raise ValueError("LIFCore needs at least one synapse (LIF layer)")
-        if not threshold > 0:
-            raise ValueError(f"threshold must be > 0, got {threshold}")
-        if not 0.0 <= tau <= 1.0:
-            raise ValueError(f"tau must lie in [0, 1], got {tau}")
-        check_tau_range(tau_min, tau_max)
+        params = LIFParameters() if params is None else params
+        if not isinstance(params, LIFParameters):
+            raise TypeError(f"params must be a LIFParameters, got {type(params).__name__}")
         if int(time_steps) != time_steps or time_steps < 1:
             raise ValueError(f"time_steps must be a positive integer, got {time_steps}")
         self.synapses = nn.ModuleList(synapses)
         self.readout = readout
         self.input_shape = torch.Size(input_shape)
-        self.threshold = float(threshold)
-        self.tau = float(tau)
-        self.adaptive = bool(adaptive)
-        self.tau_min, self.tau_max, self.beta = float(tau_min), float(tau_max), float(beta)
+        object.__setattr__(self, "_params", params)
         self.tau_per_channel = bool(tau_per_channel)
         self.time_steps = int(time_steps)
         self.carry = bool(carry)
         self.surrogate = get_surrogate(surrogate)
-        self.detach_reset = bool(detach_reset)
+        _backend.check_backend(backend, synapse_backend, self.surrogate)
+        self.backend, self.synapse_backend = backend, synapse_backend
         self._default_recurrent_mode = bool(default_recurrent_mode)
         self.in_key, self.out_key, self.state_prefix = in_key, out_key, state_prefix
 
         self.layer_shapes = self._infer_layer_shapes()
-        self._leak_cfg = LeakConfig(self.threshold, self.tau, self.adaptive, self.tau_min, self.tau_max,
-                                    self.beta, self.detach_reset)
         # trailing dims one cosine spans: the whole layer, or each channel / neuron
         self._feature_dims = [len(s) - (1 if self.tau_per_channel else 0) for s in self.layer_shapes]
         self._groups = [s.numel() // s[len(s) - d:].numel() for s, d in zip(self.layer_shapes, self._feature_dims)]
-        self._kind = surrogate_kind(self.surrogate)
+        self._kind = _backend.surrogate_kind(self.surrogate)
+        self._may_fuse = backend != "reference" and self._kind is not None
         self._param_dtype = next(self.parameters()).dtype
         # plain-tuple view of the submodules: nn.Module attribute lookup costs ~0.4 us a time, which
         # adds up on the batch-1 acting path (parameters still live in self.synapses / self.readout)
@@ -135,6 +155,20 @@ class LIFCore(TensorDictModuleBase):
         self._full_state_shapes: dict[torch.Size, list[torch.Size]] = {}
         self.in_keys = [in_key, *self.state_keys] + ([IS_INIT] if self.state_keys else [])
         self.out_keys = [out_key, *[("next", k) for k in self.state_keys]]
+
+    # ------------------------------------------------------------------ the neuron's constants
+    @property
+    def params(self) -> LIFParameters:
+        """The neuron's constants (frozen; build a new core to change them)."""
+        return self._params
+
+    threshold = _ReadOnlyParam("threshold")
+    tau = _ReadOnlyParam("tau")
+    adaptive = _ReadOnlyParam("adaptive")
+    tau_min = _ReadOnlyParam("tau_min")
+    tau_max = _ReadOnlyParam("tau_max")
+    beta = _ReadOnlyParam("beta")
+    detach_reset = _ReadOnlyParam("detach_reset")
 
     # ------------------------------------------------------------------ construction helpers
     def _infer_layer_shapes(self) -> list[torch.Size]:
@@ -178,15 +212,18 @@ class LIFCore(TensorDictModuleBase):
 
         ``init`` (bool ``[N]`` or ``[N, 1]``, step mode only) marks samples whose episode starts here.
         """
-        fused = self._kind is not None and can_fuse(x)
+        fused = self._may_fuse and _backend.can_fuse(x)
+        if not fused and self.backend == "fused":
+            raise RuntimeError(f"{type(self).__name__}(backend='fused') cannot run this call: "
+                               f"{_backend.why_not_fused(x)} (use backend='auto' or 'reference')")
         if fused and self._linear_stack and not self._has_hooks():
             if not torch.is_grad_enabled():
                 return fused_stack_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
-                                        self.time_steps, self._leak_cfg)
+                                        self.time_steps, self._params, self._synapse_mode())
             if self.time_steps == 1:  # one autograd node instead of one per synapse and layer
                 return fused_stack_train_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
-                                              self._leak_cfg, self._kind, self.surrogate.alpha)
-        cfg, synapses, adaptive = self._leak_cfg, self._synapse_tuple, self.adaptive
+                                              self._params, self._kind, self.surrogate.alpha)
+        params, synapses, adaptive = self._params, self._synapse_tuple, self._params.adaptive
         c_in = synapses[0](x)  # direct encoding: the same input current at every time step
         acc = None
         for _ in range(self.time_steps):
@@ -196,10 +233,11 @@ class LIFCore(TensorDictModuleBase):
                 c = c_in if i == 0 else syn(h)
                 p = psi[i] if adaptive else None
                 if fused:
-                    h, v_next = fused_layer_step(c, v[i], p, init, self._groups[i], cfg, self._kind,
+                    h, v_next = fused_layer_step(c, v[i], p, init, self._groups[i], params, self._kind,
                                                  self.surrogate.alpha)
                 else:
-                    h, v_next = reference_layer_step(c, v[i], p, init, cfg, self.surrogate, self._feature_dims[i])
+                    h, v_next = reference_layer_step(c, v[i], p, init, params, self.surrogate,
+                                                     self._feature_dims[i])
                 new_v.append(v_next)
                 new_psi.append(c)
             v, psi, init = new_v, new_psi, None
@@ -208,6 +246,13 @@ class LIFCore(TensorDictModuleBase):
             acc = acc / self.time_steps
         out = acc if self.readout is None else self.readout(acc)
         return out, v, psi
+
+    def _synapse_mode(self) -> int:
+        """The kernel's synapse mode for this call (``auto`` follows ``OSFD_EVENT`` / ``set_event_synapses``)."""
+        mode = self.synapse_backend
+        if mode == "auto" and not _backend.event_synapses_enabled():
+            mode = "dense"
+        return _backend.SYNAPSE_MODE[mode]
 
     def _has_hooks(self) -> bool:
         """Whether a forward hook watches a synapse or the read-out (the C++ step would skip it)."""
@@ -234,18 +279,18 @@ class LIFCore(TensorDictModuleBase):
             expected.append(batch + (1,))  # is_init, as InitTracker writes it
         values = []
         for k, shape in zip(self.state_keys, expected):
-            val = td._get_str(k, None)
+            val = _get(td, k)
             if val is None:
                 raise missing_state_error(type(self).__name__, k, self.state_keys)
             if val.shape != shape:
                 nb = len(batch)
                 raise bad_state_shape_error(type(self).__name__, k, val.shape[nb:], self._state_shapes[k])
             values.append(val)
-        is_init = td._get_str(IS_INIT, None)
+        is_init = _get(td, IS_INIT)
         if is_init is None:
             raise missing_state_error(type(self).__name__, IS_INIT, self.state_keys)
         if is_init.shape != expected[-1] and is_init.shape != batch:  # one flag per sample
-            raise ValueError(f"{type(self).__name__}: 'is_init' has shape {tuple(is_init.shape)}, expected "
+            raise ValueError(f"{type(self).__name__}: '{IS_INIT}' has shape {tuple(is_init.shape)}, expected "
                              f"{tuple(expected[-1])} (one flag per sample, as InitTracker writes it)")
         if is_init.dtype != torch.bool:
             is_init = is_init.bool()
@@ -258,7 +303,7 @@ class LIFCore(TensorDictModuleBase):
         x = self._read_input(tensordict)
         if not self.state_keys:
             batch = tensordict.batch_size
-            out, _, _ = self._decide(x.reshape(-1, *self.input_shape), [None] * len(self.synapses),
+            out, _, _ = self._decide(x.reshape(batch.numel(), *self.input_shape), [None] * len(self.synapses),
                                      [None] * len(self.synapses), None)
             _set(tensordict, self.out_key, out.reshape(*batch, *out.shape[1:]))
             return tensordict
@@ -343,20 +388,32 @@ class LIFCore(TensorDictModuleBase):
         return td
 
     def _write_next(self, td: TensorDictBase, v_next, psi_next) -> None:
-        nxt = td._get_str("next", None)
+        nxt = _get(td, "next")
         if nxt is None:
             td.set("next", td.empty())
-            nxt = td._get_str("next", None)
+            nxt = _get(td, "next")
         for k, val in zip(self.membrane_keys, v_next):
-            nxt._set_str(k, val, validated=True, inplace=False)
+            _set(nxt, k, val)
         for k, val in zip(self.feature_keys, psi_next):
-            nxt._set_str(k, val, validated=True, inplace=False)
+            _set(nxt, k, val)
 
     def extra_repr(self) -> str:
-        leak = (f"adaptive tau in [{self.tau_min}, {self.tau_max}], beta={self.beta}" if self.adaptive
-                else f"tau={self.tau}")
-        return (f"layers={len(self.synapses)}, time_steps={self.time_steps}, carry={self.carry}, {leak}, "
-                f"threshold={self.threshold}, state_keys={self.state_keys}")
+        return (f"layers={len(self.synapses)}, time_steps={self.time_steps}, carry={self.carry},\n"
+                f"params={self._params},\nsurrogate={self.surrogate!r}, tau_per_channel={self.tau_per_channel},\n"
+                f"backend={self._backend_repr()}, synapse_backend={self.synapse_backend!r},\n"
+                f"state_keys={self.state_keys}")
+
+    def _backend_repr(self) -> str:
+        """The chosen backend and, for ``auto``, what it runs here (float32 CPU calls)."""
+        if self.backend != "auto":
+            return repr(self.backend)
+        if self._kind is None:
+            return "'auto' (reference: the surrogate has no kernel)"
+        reason = _backend.unavailable_reason()
+        if reason is not None:
+            return f"'auto' (reference: the kernel is {reason})"
+        path = "one-call stack" if self._linear_stack else "fused layer steps"
+        return f"'auto' (fused kernel, {path}, for float32 CPU input)"
 
 
 def _bcast(m: torch.Tensor, like: torch.Tensor) -> torch.Tensor:

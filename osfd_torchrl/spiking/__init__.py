@@ -1,10 +1,15 @@
-"""Functional neuron math: the LIF step, the adaptive leak and surrogate spike functions."""
+"""The neuron: its math (``lif.py``, ``surrogate.py``), one layer's and one core's step (``layer.py``,
+``stack.py``), and which implementation runs them (``backend.py``, the C++ kernel in ``csrc/``)."""
 
-from .lif import adaptive_tau, check_tau_range, lif_step, safe_cosine
+from .backend import BACKENDS, SYNAPSE_BACKENDS, set_event_synapses, set_fused, set_synapse_costs, synapse_costs
+from .lif import LIFParameters, adaptive_tau, check_tau_range, lif_step, safe_cosine
 from .surrogate import ATan, Sigmoid, atan_spike, get_surrogate, heaviside, sigmoid_spike
 
 __all__ = [
     "ATan",
+    "BACKENDS",
+    "LIFParameters",
+    "SYNAPSE_BACKENDS",
     "Sigmoid",
     "adaptive_tau",
     "atan_spike",
@@ -13,5 +18,9 @@ __all__ = [
     "heaviside",
     "lif_step",
     "safe_cosine",
+    "set_event_synapses",
+    "set_fused",
+    "set_synapse_costs",
     "sigmoid_spike",
+    "synapse_costs",
 ]

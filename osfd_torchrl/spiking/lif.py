@@ -1,4 +1,4 @@
-"""The OSFD neuron as pure functions (DESIGN §1). No state, no modules: tensors in, tensors out.
+"""The OSFD neuron as pure functions (docs/design.md §1). No state, no modules: tensors in, tensors out.
 
     u_t = tau_t * v_{t-1} + c_t        charge (the input current is not decayed)
     s_t = H(u_t - theta)               strict: fires only when u_t > theta
@@ -9,12 +9,55 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import cached_property
+
 import torch
 
 from .surrogate import ATan, SpikeFn, heaviside
 
 _DEFAULT_SURROGATE = ATan()
 _COS_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class LIFParameters:
+    """The neuron's constants, one frozen object (like Norse's ``LIFParameters``); validated here.
+
+    Attributes:
+        threshold: firing threshold ``theta`` (> 0).
+        tau: fixed leak factor in [0, 1] (ignored when ``adaptive``).
+        adaptive: leak from the similarity of consecutive features (eq. 15) instead of ``tau``.
+        tau_min / tau_max / beta: the adaptive leak's range and slope (0 <= tau_min <= tau_max <= 1).
+        detach_reset: the soft-reset term passes no gradient.
+    """
+
+    threshold: float = 1.0
+    tau: float = 0.5
+    adaptive: bool = False
+    tau_min: float = 0.1
+    tau_max: float = 0.9
+    beta: float = 5.0
+    detach_reset: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("threshold", "tau", "tau_min", "tau_max", "beta"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError(f"LIFParameters.{name} must be a number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in ("adaptive", "detach_reset"):
+            object.__setattr__(self, name, bool(getattr(self, name)))
+        if not self.threshold > 0:
+            raise ValueError(f"threshold must be > 0, got {self.threshold}")
+        if not 0.0 <= self.tau <= 1.0:
+            raise ValueError(f"tau must lie in [0, 1], got {self.tau}")
+        check_tau_range(self.tau_min, self.tau_max)
+
+    @cached_property
+    def kernel_args(self) -> tuple:
+        """The constants in the order every fused-kernel entry point takes them."""
+        return (self.tau, self.adaptive, self.tau_min, self.tau_max, self.beta, self.threshold, self.detach_reset)
 
 
 def lif_step(

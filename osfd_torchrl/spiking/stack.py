@@ -1,28 +1,15 @@
 """A whole core's step in one call: the acting step (no autograd) and the training step (one
 autograd node) of a core whose synapses and read-out are ``nn.Linear``, on the kernel of
-``layer.py``. ``LIFCore._decide`` picks these where it can; the per-layer composition is the
-definition they are tested against.
+``csrc/stack.cpp``. ``LIFCore`` picks these where its backend allows; the per-layer composition is
+the definition they are tested against.
 """
 
 from __future__ import annotations
 
-import os
-
 import torch
 
-from . import layer as _layer
-from .layer import LeakConfig
-
-_EVENT = os.environ.get("OSFD_EVENT", "1") != "0"
-
-
-def set_event_synapses(enabled: bool) -> bool:
-    """Let the one-call acting step sum the weights of active inputs where that is cheaper than a
-    dense matmul (spiking inputs, batch >= 8); returns the previous setting. Off (or
-    ``OSFD_EVENT=0``): every synapse runs ``at::linear``, bit for bit what the layer-by-layer path gives."""
-    global _EVENT
-    previous, _EVENT = _EVENT, bool(enabled)
-    return previous
+from . import backend as _backend
+from .lif import LIFParameters
 
 
 def _linear_params(synapses, readout) -> tuple[list, list, torch.Tensor | None, torch.Tensor | None]:
@@ -44,39 +31,49 @@ def _linear_params(synapses, readout) -> tuple[list, list, torch.Tensor | None, 
     return weights[:-1], biases[:-1], weights[-1], biases[-1]
 
 
-def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int, cfg: LeakConfig):
+def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int, params: LIFParameters,
+                     synapse_mode: int):
     """A whole core's acting step in one C++ call: linear synapses, no autograd (caller checked).
 
-    Same math as ``LIFCore._decide`` composing ``fused_layer_step``; saves the per-layer Python and
-    dispatch overhead of a batch-1 decision. The first synapse runs ``at::linear`` (what
-    ``nn.Linear`` runs); the ones that see spikes run event-driven where that is cheaper (see
-    ``set_event_synapses``), equal to the dense matmul up to float rounding.
+    Same math as ``LIFCore`` composing ``fused_layer_step``; saves the per-layer Python and dispatch
+    overhead of a batch-1 decision. The first synapse runs ``at::linear`` (what ``nn.Linear`` runs);
+    the ones that see spikes run with ``synapse_mode`` (``backend.SYNAPSE_MODE``: event-driven where
+    the cost model says it is cheaper, equal to the dense matmul up to float rounding).
     ``v`` / ``psi``: one entry per layer, None where fresh (``psi`` is ignored for a fixed leak).
     Returns ``(output, v_next per layer, current per layer)``.
     """
     w, b, rw, rb = _linear_params(synapses, readout)
-    res = _layer._EXT.stack_forward(x, w, b, rw, rb, v, psi, init, groups, time_steps, *cfg.kernel_args,
-                                    _EVENT, False)
-    n = len(w)
-    return res[0], res[1:1 + n], res[1 + n:]
+    out, v_next, current, _, _ = _backend._EXT.stack_forward(x, w, b, rw, rb, v, psi, init, groups, time_steps,
+                                                              *params.kernel_args, synapse_mode, False)
+    return out, v_next, current
+
+
+def _pack(n: int, x, w, b, rw, rb, v, psi, init) -> tuple:
+    """The training step's autograd inputs, flat (autograd.Function takes tensors one by one)."""
+    return (x, *w, *b, rw, rb, *v, *psi, init)
+
+
+def _unpack(n: int, flat: tuple) -> tuple:
+    """Inverse of ``_pack``: ``(x, w[n], b[n], rw, rb, v[n], psi[n], init)``."""
+    x, rest = flat[0], flat[1:]
+    w, b = list(rest[:n]), list(rest[n:2 * n])
+    rw, rb = rest[2 * n], rest[2 * n + 1]
+    v, psi, init = list(rest[2 * n + 2:3 * n + 2]), list(rest[3 * n + 2:4 * n + 2]), rest[4 * n + 2]
+    return x, w, b, rw, rb, v, psi, init
 
 
 class _FusedStackStep(torch.autograd.Function):
     """A whole linear core's step (time_steps = 1) as one autograd node: forward and backward in C++.
 
-    Inputs after ``meta``: x, weights[L], biases[L], readout weight, readout bias, v[L], psi[L], init
-    (None where absent). Outputs: out, v_next[L], current[L].
+    Inputs after ``meta``: ``_pack``'s order (None where absent). Outputs: out, v_next[L], current[L].
     """
 
     @staticmethod
-    def forward(ctx, meta, x, *tensors):
-        n, groups, cfg, kind, alpha = meta
-        w, b = list(tensors[:n]), list(tensors[n:2 * n])
-        rw, rb = tensors[2 * n], tensors[2 * n + 1]
-        v, psi, init = list(tensors[2 * n + 2:3 * n + 2]), list(tensors[3 * n + 2:4 * n + 2]), tensors[4 * n + 2]
-        res = _layer._EXT.stack_forward(x, w, b, rw, rb, v, psi, init, groups, 1, *cfg.kernel_args, False, True)
-        out, v_next, cur = res[0], res[1:1 + n], res[1 + n:1 + 2 * n]
-        spikes, stats = res[1 + 2 * n:1 + 3 * n], res[1 + 3 * n:1 + 4 * n]
+    def forward(ctx, meta, *flat):
+        n, groups, params, kind, alpha = meta
+        x, w, b, rw, rb, v, psi, init = _unpack(n, flat)
+        out, v_next, cur, spikes, stats = _backend._EXT.stack_forward(
+            x, w, b, rw, rb, v, psi, init, groups, 1, *params.kernel_args, _backend.SYNAPSE_MODE["dense"], True)
         ctx.meta, ctx.has_rb = meta, rb is not None
         optional = (*v, *psi, init, rw)  # saved as placeholders where absent
         ctx.present = [t is not None for t in optional]
@@ -86,35 +83,32 @@ class _FusedStackStep(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_out, *grads):
-        n, groups, cfg, kind, alpha = ctx.meta
+        n, groups, params, kind, alpha = ctx.meta
         saved = ctx.saved_tensors  # x, w[n], v[n], psi[n], init, rw, current[n], spikes[n], stats[n]
         x, w = saved[0], list(saved[1:1 + n])
         optional = [t if present else None for t, present in zip(saved[1 + n:3 + 3 * n], ctx.present)]
         v, psi, init, rw = optional[:n], optional[n:2 * n], optional[2 * n], optional[2 * n + 1]
         cur, spikes, stats = (list(saved[3 + 3 * n + i * n:3 + 3 * n + (i + 1) * n]) for i in range(3))
-        need = ctx.needs_input_grad  # (meta, x, w[n], b[n], rw, rb, v[n], psi[n], init)
-        res = _layer._EXT.stack_backward(
+        need = _unpack(n, ctx.needs_input_grad[1:])  # the same layout, as booleans
+        need_x, _, need_b, _, need_rb, need_v, need_psi, _ = need
+        dx, dw, db, drw, drb, dv, dpsi = _backend._EXT.stack_backward(
             grad_out, list(grads[:n]), list(grads[n:2 * n]), x, w, rw, v, psi, init, cur, spikes, stats, groups,
-            cfg.adaptive, cfg.tau_min, cfg.tau_max, cfg.beta, cfg.threshold, kind, alpha, cfg.detach_reset,
-            need[1], [need[2 + n + i] for i in range(n)], ctx.has_rb and need[3 + 2 * n],
-            any(need[4 + 2 * n:4 + 3 * n]), any(need[4 + 3 * n:4 + 4 * n]),
-        )
-        dx, dw, db = res[0], res[1:1 + n], res[1 + n:1 + 2 * n]
-        drw, drb = res[1 + 2 * n], res[2 + 2 * n]
-        dv, dpsi = res[3 + 2 * n:3 + 3 * n], res[3 + 3 * n:3 + 4 * n]
-        return (None, dx, *dw, *db, drw if rw is not None else None, drb, *dv, *dpsi, None)
+            *params.kernel_args, kind, alpha, need_x, need_b, ctx.has_rb and need_rb, any(need_v), any(need_psi))
+        grads_in = _pack(n, dx, dw, db, drw if rw is not None else None, drb, dv, dpsi, None)
+        return (None, *grads_in)
 
 
-def fused_stack_train_step(x, synapses, readout, v, psi, init, groups, cfg: LeakConfig, kind: int, alpha: float):
+def fused_stack_train_step(x, synapses, readout, v, psi, init, groups, params: LIFParameters, kind: int,
+                           alpha: float):
     """A whole core's step with autograd as one node (time_steps = 1, linear synapses; caller checked).
 
-    Same math as ``LIFCore._decide`` composing ``fused_layer_step`` and ``nn.Linear`` (every synapse
-    runs ``at::linear``), without the per-layer Python and autograd nodes. ``v`` / ``psi``: one entry
-    per layer, None where fresh (``psi`` ignored for a fixed leak). Returns ``(output, v_next per
-    layer, current per layer)``.
+    Same math as ``LIFCore`` composing ``fused_layer_step`` and ``nn.Linear`` (every synapse runs
+    ``at::linear``), without the per-layer Python and autograd nodes. ``v`` / ``psi``: one entry per
+    layer, None where fresh (``psi`` ignored for a fixed leak). Returns ``(output, v_next per layer,
+    current per layer)``.
     """
     n = len(synapses)
     w, b, rw, rb = _linear_params(synapses, readout)
-    psi = psi if cfg.adaptive else [None] * n
-    res = _FusedStackStep.apply((n, groups, cfg, kind, alpha), x, *w, *b, rw, rb, *v, *psi, init)
+    psi = psi if params.adaptive else [None] * n
+    res = _FusedStackStep.apply((n, groups, params, kind, alpha), *_pack(n, x, w, b, rw, rb, v, psi, init))
     return res[0], list(res[1:1 + n]), list(res[1 + n:])
