@@ -4,13 +4,12 @@ import contextlib
 
 import pytest
 import torch
+from helpers import requires_kernel
 
 from osfd_torchrl.spiking import ATan, LIFParameters, Sigmoid
 from osfd_torchrl.spiking import backend as B
 from osfd_torchrl.spiking import layer as L
 from osfd_torchrl.spiking import stack as S
-
-from helpers import requires_kernel
 
 pytestmark = requires_kernel
 

@@ -403,6 +403,11 @@ class LIFCore(TensorDictModuleBase):
                 f"backend={self._backend_repr()}, synapse_backend={self.synapse_backend!r},\n"
                 f"state_keys={self.state_keys}")
 
+    def __repr__(self) -> str:
+        # TensorDictModuleBase's repr lists only submodules and keys; nn.Module's shows extra_repr too
+        body = nn.Module.__repr__(self)
+        return f"{body[:-1]}  in_keys={self.in_keys},\n  out_keys={self.out_keys}\n)"
+
     def _backend_repr(self) -> str:
         """The chosen backend and, for ``auto``, what it runs here (float32 CPU calls)."""
         if self.backend != "auto":

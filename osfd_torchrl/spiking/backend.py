@@ -90,7 +90,7 @@ def build_directory() -> Path:
     """Where the extension is built and cached (under torch's extension root, ``TORCH_EXTENSIONS_DIR``)."""
     from torch.utils.cpp_extension import get_default_build_root
 
-    return Path(get_default_build_root()) / build_name()
+    return Path(os.environ.get("TORCH_EXTENSIONS_DIR") or get_default_build_root()) / build_name()
 
 
 def _ensure_ninja_on_path() -> None:
