@@ -260,7 +260,7 @@ _LOAD = ("import warnings; warnings.simplefilter('always')\n"
 
 def _python(code: str, env: dict | None = None, timeout: float = 240) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, **(env or {})})
+                          env={**os.environ, "OSFD_FUSED": "1", **(env or {})})
 
 
 @requires_kernel
