@@ -17,7 +17,7 @@ PYTHON ?= $(VENV)/bin/python
 TORCH_PIN ?= torch==2.13.0
 STAMP := .installed$(subst /,_,$(PYTHON))
 
-.PHONY: install gl train test test-all lint bench reproduce clean
+.PHONY: install gl train test test-reference test-all lint bench reproduce clean
 
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
@@ -40,6 +40,13 @@ train: install
 test: install
 	$(PYTHON) -m pytest -q
 
+# The reference path (no C++ kernel) on the suites that exercise the core: what runs on a machine
+# without a compiler, and the definition the kernel is tested against.
+REFERENCE_TESTS ?= tests/test_core.py tests/test_spiking.py tests/test_backend.py tests/test_energy.py \
+	tests/test_torchrl_integration.py tests/test_sarsa.py tests/test_examples.py
+test-reference: install
+	OSFD_FUSED=0 $(PYTHON) -m pytest -q $(REFERENCE_TESTS)
+
 test-all: install
 	$(PYTHON) -m pytest -q -m "slow or not slow"
 
@@ -48,6 +55,7 @@ lint: install
 
 bench: install
 	$(PYTHON) benchmarks/bench_acting.py
+	$(PYTHON) benchmarks/bench_synapse.py
 	$(PYTHON) benchmarks/bench_envs.py
 	$(PYTHON) benchmarks/bench_training.py
 
