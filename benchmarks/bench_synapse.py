@@ -55,9 +55,12 @@ def measure(shapes, batches, rates, repeats: int) -> list[dict]:
         for n in batches:
             for rate in rates:
                 x = (torch.rand(n, k) < rate).float()
+
+                def call(mode, x=x, w=w, b=b):
+                    return lambda: ext.synapse_forward(x, w, b, mode, 1)
+
                 rows.append({"n": n, "k": k, "o": o, "rate": rate, "active": int(x.count_nonzero()),
-                             "dense": best_ns(lambda: ext.synapse_forward(x, w, b, DENSE, 1), repeats),
-                             "event": best_ns(lambda: ext.synapse_forward(x, w, b, EVENT, 1), repeats)})
+                             "dense": best_ns(call(DENSE), repeats), "event": best_ns(call(EVENT), repeats)})
     return rows
 
 

@@ -27,7 +27,7 @@ from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.modules import LSTMModule
 
-from ..modules import LIFCore
+from ..modules import IS_INIT, LIFCore
 from ..spiking.lif import LIFParameters
 from .backbones import hidden_width, make_synapses
 from .feedforward import FeedForward, relu_stack
@@ -133,7 +133,7 @@ def _make_drqn(synapses, readout, obs_shape, in_key, out_key, prefix) -> TensorD
     lstm = LSTMModule(
         input_size=math.prod(enc_shape),
         hidden_size=hidden_width(synapses[-1]),
-        in_keys=[embed, h, c, "is_init"],
+        in_keys=[embed, h, c, IS_INIT],
         out_keys=[feat, ("next", h), ("next", c)],
     )
     return TensorDictSequential(

@@ -8,6 +8,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
+from .td_access import IS_INIT
+
 
 def check_input_shape(td: TensorDictBase, key: NestedKey, expected: Sequence[int], owner: str) -> torch.Tensor:
     """Return ``td[key]`` after checking that its per-sample (trailing) shape is ``expected``."""
@@ -25,7 +27,7 @@ def check_input_shape(td: TensorDictBase, key: NestedKey, expected: Sequence[int
 
 def missing_state_error(owner: str, key: str, state_keys: Sequence[str]) -> KeyError:
     """The error for a tensordict that lacks a recurrent-state key or ``is_init``."""
-    if key == "is_init":
+    if key == IS_INIT:
         hint = "add torchrl.envs.InitTracker() to the env"
     else:
         hint = "add the module's primer to the env"

@@ -13,6 +13,7 @@ from torchrl.modules import set_recurrent_mode
 
 from ..spiking import adaptive_tau
 from .lif_core import LIFCore
+from .td_access import IS_INIT
 
 
 def find_cores(module: torch.nn.Module) -> list[LIFCore]:
@@ -49,7 +50,7 @@ def spiking_stats(core: LIFCore, td: TensorDictBase, prefix: str = "") -> dict[s
         if core.adaptive and core.feature_keys:
             c = currents[i][0]
             psi = flat[core.feature_keys[i]].reshape(c.shape)
-            fresh = flat["is_init"].reshape(-1)
+            fresh = flat[IS_INIT].reshape(-1)
             fdims = core._feature_dims[i]
             tau = adaptive_tau(c, psi * (~fresh).reshape(-1, *[1] * (c.dim() - 1)), core.tau_min, core.tau_max,
                                core.beta, fdims)

@@ -20,7 +20,7 @@ from torch import nn
 
 # torch keeps the global forward hooks (nn.modules.module.register_module_forward_hook) in these
 # private dicts and has no public getter; the one-call steps must step aside while any is registered
-# (tests/test_fused_kernel.py::test_global_forward_hooks_send_the_step_to_the_layer_path fails if they move)
+# (tests/test_backend.py::test_global_forward_hooks_send_the_step_to_the_layer_path fails if they move)
 from torch.nn.modules.module import _global_forward_hooks, _global_forward_pre_hooks
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import TensorDictPrimer
@@ -33,10 +33,9 @@ from ..spiking.lif import LIFParameters
 from ..spiking.stack import fused_stack_step, fused_stack_train_step
 from ..spiking.surrogate import SpikeFn
 from .checks import bad_state_shape_error, check_input_shape, missing_state_error
+from .td_access import IS_INIT
 from .td_access import fast_get as _get
 from .td_access import fast_set as _set
-
-IS_INIT = "is_init"  # TorchRL's value estimators and InitTracker use this literal key
 
 
 class _ReadOnlyParam:

@@ -11,6 +11,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
+IS_INIT = "is_init"  # TorchRL's InitTracker and value estimators use this literal key
+
 
 def fast_get(td: TensorDictBase, key: NestedKey) -> torch.Tensor | None:
     """``td.get(key, None)``."""
