@@ -1,4 +1,4 @@
-"""A short demo of the spiking core on CartPole (``make train`` until the training entry point lands).
+"""A short tour of the spiking core on CartPole (``python -m osfd_torchrl.demo``).
 
 It builds an OSFD Q-network, lets a TorchRL ``Collector`` carry the membranes (primer registered
 automatically), replays single transitions and slices through ``DQNLoss(double_dqn=True)``, and

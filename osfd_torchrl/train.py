@@ -37,6 +37,7 @@ from torchrl.data import Bounded, OneHot
 from .algorithms import make_ppo_learner, make_q_learner
 from .energy import EnergyMeter
 from .errors import ConfigError, NonFiniteError
+from .modules import IS_INIT
 from .modules.diagnostics import find_cores, spiking_stats
 from .training.builders import build_env, build_model, env_factory, resolve_backbone
 from .training.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
@@ -79,7 +80,7 @@ def make_learner(cfg: DictConfig, env):
         raise ConfigError(f"algo={cfg.algo.name} needs a discrete action space; env {cfg.env.label} has "
                           f"{type(spec).__name__} actions (use algo=ppo)")
     net = build_model(cfg.model, obs_shape, spec.shape[-1])
-    state_keys = [k for k in net.in_keys if k not in ("observation", "is_init")]  # LIF or LSTM state
+    state_keys = [k for k in net.in_keys if k not in ("observation", IS_INIT)]  # LIF or LSTM state
     return make_q_learner(cfg.algo, net, spec, state_keys, family, check_finite=check_finite)
 
 

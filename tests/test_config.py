@@ -173,8 +173,9 @@ def test_a_ppo_batch_is_num_envs_by_rollout_len():
 # ---------------------------------------------------------------- the spiking families' shared defaults
 
 SHARED = {"backbone": "auto", "hidden_sizes": [512, 512], "threshold": 1.0, "surrogate": "atan",
-          "detach_reset": False}
-MODELS = {  # the composed model nodes as they were before conf/model/_lif.yaml (every value, every family)
+          "detach_reset": False, "backend": "auto", "synapse_backend": "auto"}
+MODELS = {  # the composed model nodes as they were before conf/model/_lif.yaml (every value, every family;
+    # backend / synapse_backend are new since, with the defaults LIFCore had)
     "ann": {"family": "ann", "backbone": "auto", "hidden_sizes": [512, 512]},
     "drqn": {"family": "drqn", "backbone": "auto", "hidden_sizes": [512, 512]},
     "qann": {"family": "qann", **SHARED},

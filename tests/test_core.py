@@ -243,10 +243,13 @@ def test_recurrent_mode_without_a_time_dim_is_an_error():
 def test_every_model_config_builds_its_family():
     import pathlib
 
-    import yaml
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
 
-    for path in sorted(pathlib.Path(__file__).parents[1].joinpath("conf", "model").glob("*.yaml")):
-        cfg = yaml.safe_load(path.read_text())
+    conf = pathlib.Path(__file__).parents[1] / "conf"
+    for path in sorted(conf.joinpath("model").glob("[!_]*.yaml")):  # _lif.yaml: the shared defaults, no family
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            cfg = OmegaConf.to_container(compose("config", overrides=[f"model={path.stem}"]).model)
         family, backbone, hidden = cfg.pop("family"), cfg.pop("backbone"), cfg.pop("hidden_sizes")
         assert backbone == "auto"  # the env's choice (training.builders.resolve_backbone): mlp for vectors
         model = make_model(family, (OBS,), 2, backbone="mlp", hidden_sizes=hidden, **cfg)

@@ -6,3 +6,5 @@ hidden_sizes: [512, 512]
 threshold: 1.0                # firing threshold theta (> 0)
 surrogate: atan               # atan | sigmoid: the spike's surrogate gradient
 detach_reset: false           # true: no gradient through the soft reset
+backend: auto                 # auto (fused C++ kernel where it can run) | reference (PyTorch) | fused (docs/design.md §6)
+synapse_backend: auto         # auto (cost model per call) | dense | event: the spiking synapses of a fused acting step

@@ -1,4 +1,4 @@
-"""PPO from TorchRL pieces: ProbabilisticActor + critic, GAE (vectorized, vmap on) and ClipPPOLoss.
+"""PPO from TorchRL pieces: ProbabilisticActor + critic, GAE (vectorized; vmap off, see below) and ClipPPOLoss.
 
 Batches are ``[num_envs, T]``; the collection policy runs actor and critic together, so both cores'
 states are stored with every step. Two minibatch schemes (``algo.minibatch``):

@@ -25,6 +25,7 @@ from torchrl.modules import EGreedyModule, QValueModule
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from ..errors import ConfigError
+from ..modules import IS_INIT
 from .finite import check_batch, check_grad_norm, check_loss
 from .optim import make_adam
 from .sarsa_loss import SARSALoss
@@ -130,7 +131,7 @@ class QLearner:
             sample = sample.unsqueeze(-1) if self.state_keys else sample
         else:
             # slices [S, L]: cut the next-state pass at slice starts and episode starts; burn-in
-            sample.set(("next", "is_init"), sample.get(("next", "is_init")) | sample.get("is_init"))
+            sample.set(("next", IS_INIT), sample.get(("next", IS_INIT)) | sample.get(IS_INIT))
             mask = sample.get(("collector", "mask"), None)
             burn = torch.ones(sample.shape, dtype=torch.bool)
             burn[..., : self.burn_in] = False

@@ -7,8 +7,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from ..algorithms import ConfigError
 from ..envs import make_env
+from ..errors import ConfigError
 from ..models import FAMILIES, make_model
 
 MODEL_KEYS = ("family", "backbone", "hidden_sizes")

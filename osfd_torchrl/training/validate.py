@@ -144,6 +144,7 @@ def _model(r: _Reader) -> str:
     from ..models import FAMILIES
     from ..models.backbones import BACKBONES
     from ..models.factory import FAMILY_OPTIONS
+    from ..spiking.backend import BACKENDS, SYNAPSE_BACKENDS
     from ..spiking.surrogate import SURROGATES
 
     family = r.choice("model.family", FAMILIES)
@@ -169,6 +170,8 @@ def _model(r: _Reader) -> str:
         "beta": lambda k: r.number(k),
         "tau_per_channel": r.flag,
         "time_steps": lambda k: r.integer(k, 1),
+        "backend": lambda k: r.choice(k, BACKENDS),
+        "synapse_backend": lambda k: r.choice(k, SYNAPSE_BACKENDS),
     }
     for key in sorted(FAMILY_OPTIONS[family] & set(model)):
         checks[key](f"model.{key}")
