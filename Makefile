@@ -37,8 +37,10 @@ install: gl $(STAMP)
 train: install
 	$(PYTHON) -m osfd_torchrl.train
 
+# The suite runs on TEST_WORKERS processes (pytest-xdist; the tests share no files or ports).
+TEST_WORKERS ?= 2
 test: install
-	$(PYTHON) -m pytest -q
+	$(PYTHON) -m pytest -q -n $(TEST_WORKERS)
 
 # The reference path (no C++ kernel) on the suites that exercise the core: what runs on a machine
 # without a compiler, and the definition the kernel is tested against.
@@ -48,7 +50,7 @@ test-reference: install
 	OSFD_FUSED=0 $(PYTHON) -m pytest -q $(REFERENCE_TESTS)
 
 test-all: install
-	$(PYTHON) -m pytest -q -m "slow or not slow"
+	$(PYTHON) -m pytest -q -n $(TEST_WORKERS) -m "slow or not slow"
 
 lint: install
 	$(PYTHON) -m ruff check .
