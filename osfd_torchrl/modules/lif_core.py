@@ -295,7 +295,7 @@ class LIFCore(TensorDictModuleBase):
             is_init = is_init.bool()
         n = len(self.synapses)
         v = values[:n]
-        psi = values[n:] if self.adaptive else [None] * n
+        psi = values[n:] if self._params.adaptive else [None] * n
         return v, psi, is_init
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
