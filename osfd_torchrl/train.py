@@ -139,22 +139,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         return _train(cfg, run_dir)
 
 
-def _train(cfg: DictConfig, run_dir: Path) -> dict:
-    resolve_backbone(cfg)
-    if cfg.resume:  # the run's own config (main() makes it so); nothing is written before the checkpoint loads
-        if not (run_dir / CHECKPOINT).exists():
-            raise ConfigError(f"resume: no {CHECKPOINT} in {run_dir} (a run stopped before its first checkpoint "
-                              "cannot be resumed: start it anew in a new directory)")
-        saved = check_same_config(cfg, run_dir)
-    else:
-        check_fresh(run_dir)
-    torch.set_num_threads(int(cfg.threads))
-    torch.manual_seed(cfg.seed)
-    np.random.seed(cfg.seed)
-    random.seed(cfg.seed)
-
-    probe = build_env(cfg.env, cfg.seed, 1, bool(cfg.algo.get("continuous", False)))
-    learner = make_learner(cfg, probe)
+def restore_or_start(cfg: DictConfig, run_dir: Path, learner, saved: DictConfig | None) -> dict:
+    """The counters to train from: the checkpoint's on resume (the learner loaded from it; an extended
+    ``total_frames`` written into the run's config), zeros for a fresh run (its config written)."""
     counters = {"frames": 0, "episodes": 0, "wall_time": 0.0}
     if cfg.resume:
         counters = load_checkpoint(run_dir, learner, replay=bool(cfg.checkpoint.replay_buffer))
@@ -169,6 +156,61 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     else:
         write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
         write_text(run_dir / "run.json", json.dumps(run_info(cfg), indent=2))
+    return counters
+
+
+def metrics_row(counters: dict, updates: int, window: dict[str, list], data) -> dict[str, float]:
+    """One ``metrics.csv`` row: counters, the means over the log window, the policy's entropy."""
+    row = {"frames": counters["frames"], "updates": updates, "episodes": counters["episodes"],
+           "wall_time": round(counters["wall_time"], 2)}
+    if window["returns"]:
+        row.update(return_mean=float(np.mean(window["returns"])), return_last=window["returns"][-1],
+                   episode_length=float(np.mean(window["lengths"])))
+    if window["success"]:
+        row["success_rate"] = float(np.mean(window["success"]))
+    for k in ("loss", "epsilon", "entropy", "clip_fraction"):
+        if window[k]:
+            row[k] = float(np.mean(window[k]))
+    if "action_value" in data.keys():  # Q-learning: entropy of softmax(Q), the paper's DQN entropy
+        q = data["action_value"].float()
+        row["entropy"] = float(-(q.softmax(-1) * q.log_softmax(-1)).sum(-1).mean())
+    return row
+
+
+def final_evaluation(cfg: DictConfig, learner, counters: dict, run_dir: Path) -> dict:
+    """Deterministic episodes of the final policy on a fresh env, with the energy they cost."""
+    eval_env = build_env(cfg.env, cfg.seed + 10_000, 1, bool(cfg.algo.get("continuous", False)))
+    with EnergyMeter(learner.eval_policy) as meter:  # real synaptic operations of the evaluation episodes
+        pause_point("evaluation", counters["frames"])
+        result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps)
+    result["energy"] = meter.summary()
+    result["energy"]["energy_uj_per_episode"] = (result["energy"]["energy_pj_per_decision"] * 1e-6
+                                                 * result["energy"]["decisions"] / max(result["episodes"], 1))
+    if meter.membranes():
+        write_torch(run_dir / "membranes.pt", meter.membranes())
+    result.update(frames=counters["frames"], algo=cfg.algo.name, model=cfg.model.family, env=cfg.env.label,
+                  seed=cfg.seed, wall_time=counters["wall_time"])
+    return result
+
+
+def _train(cfg: DictConfig, run_dir: Path) -> dict:
+    resolve_backbone(cfg)
+    if cfg.resume:  # the run's own config (main() makes it so); nothing is written before the checkpoint loads
+        if not (run_dir / CHECKPOINT).exists():
+            raise ConfigError(f"resume: no {CHECKPOINT} in {run_dir} (a run stopped before its first checkpoint "
+                              "cannot be resumed: start it anew in a new directory)")
+        saved = check_same_config(cfg, run_dir)
+    else:
+        check_fresh(run_dir)
+        saved = None
+    torch.set_num_threads(int(cfg.threads))
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    random.seed(cfg.seed)
+
+    probe = build_env(cfg.env, cfg.seed, 1, bool(cfg.algo.get("continuous", False)))
+    learner = make_learner(cfg, probe)
+    counters = restore_or_start(cfg, run_dir, learner, saved)
     cores = find_cores(learner.policy)
     prefixes = ["actor_", "critic_"] if cfg.algo.name == "ppo" else [""]
     extra = []
@@ -216,19 +258,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
         bar.update(data.numel())
         if counters["frames"] >= next_log or counters["frames"] >= total:
             counters["wall_time"] = time.time() - start
-            row = {"frames": counters["frames"], "updates": learner.updates, "episodes": counters["episodes"],
-                   "wall_time": round(counters["wall_time"], 2)}
-            if window["returns"]:
-                row.update(return_mean=float(np.mean(window["returns"])), return_last=window["returns"][-1],
-                           episode_length=float(np.mean(window["lengths"])))
-            if window["success"]:
-                row["success_rate"] = float(np.mean(window["success"]))
-            for k in ("loss", "epsilon", "entropy", "clip_fraction"):
-                if window[k]:
-                    row[k] = float(np.mean(window[k]))
-            if "action_value" in data.keys():  # Q-learning: entropy of softmax(Q), the paper's DQN entropy
-                q = data["action_value"].float()
-                row["entropy"] = float(-(q.softmax(-1) * q.log_softmax(-1)).sum(-1).mean())
+            row = metrics_row(counters, learner.updates, window, data)
             for core, prefix in zip(cores, prefixes):
                 row.update(spiking_stats(core, data, prefix))
                 snapshots.setdefault(counters["frames"], {}).update(membrane_snapshot(core, data, prefix))
@@ -253,17 +283,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
         keep = sorted({keep[0], keep[len(keep) // 2], keep[-1]})
         write_torch(run_dir / "membranes_training.pt", {f: snapshots[f] for f in keep})
 
-    eval_env = build_env(cfg.env, cfg.seed + 10_000, 1, bool(cfg.algo.get("continuous", False)))
-    with EnergyMeter(learner.eval_policy) as meter:  # real synaptic operations of the evaluation episodes
-        pause_point("evaluation", counters["frames"])
-        result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps)
-    result["energy"] = meter.summary()
-    result["energy"]["energy_uj_per_episode"] = (result["energy"]["energy_pj_per_decision"] * 1e-6
-                                                 * result["energy"]["decisions"] / max(result["episodes"], 1))
-    if meter.membranes():
-        write_torch(run_dir / "membranes.pt", meter.membranes())
-    result.update(frames=counters["frames"], algo=cfg.algo.name, model=cfg.model.family, env=cfg.env.label,
-                  seed=cfg.seed, wall_time=counters["wall_time"])
+    result = final_evaluation(cfg, learner, counters, run_dir)
     write_text(run_dir / "eval.json", json.dumps(result, indent=2))
     plot_learning_curve(run_dir / "metrics.csv", run_dir / "learning_curve.png",
                         f"{cfg.algo.name} / {cfg.model.family} / {cfg.env.label} / seed {cfg.seed}")

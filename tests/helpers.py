@@ -52,3 +52,15 @@ def kernel_skip_reason() -> str | None:
 
 
 requires_kernel = pytest.mark.skipif(kernel_skip_reason() is not None, reason=str(kernel_skip_reason()))
+
+
+class KernelSpy:
+    """Stands in for the loaded kernel (``monkeypatch.setattr(backend, "_EXT", ...)``) and records which
+    entry points run."""
+
+    def __init__(self, ext, calls: list[str]):
+        self._ext, self._calls = ext, calls
+
+    def __getattr__(self, name):
+        self._calls.append(name)
+        return getattr(self._ext, name)

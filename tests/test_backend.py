@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from helpers import KernelSpy as _Spy
 from helpers import requires_kernel
 from tensordict import TensorDict
 from torchrl.modules import set_recurrent_mode
@@ -32,13 +33,6 @@ def _td(core, batch, obs=6):
     return td
 
 
-class _Spy:
-    def __init__(self, ext, calls):
-        self._ext, self._calls = ext, calls
-
-    def __getattr__(self, name):
-        self._calls.append(name)
-        return getattr(self._ext, name)
 
 
 # ------------------------------------------------------------------ the neuron's one config

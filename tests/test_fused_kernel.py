@@ -4,6 +4,7 @@ import contextlib
 
 import pytest
 import torch
+from helpers import KernelSpy as _Spy
 from helpers import requires_kernel
 
 from osfd_torchrl.spiking import ATan, LIFParameters, Sigmoid
@@ -179,15 +180,6 @@ def _layer_by_layer(core):
         object.__setattr__(core, "_linear_stack", True)
 
 
-class _Spy:
-    """Records which kernel entry points run."""
-
-    def __init__(self, ext, calls):
-        self._ext, self._calls = ext, calls
-
-    def __getattr__(self, name):
-        self._calls.append(name)
-        return getattr(self._ext, name)
 
 
 # ------------------------------------------------------------------ event-driven synapses
