@@ -252,7 +252,7 @@ def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
     psi = [torch.randn(64, 256) if core.adaptive else None for _ in range(2)]
 
     def step(mode):
-        out, v_next, currents = S.fused_stack_step(x, core._synapse_tuple, core.readout, v, psi,
+        out, v_next, currents = S.fused_stack_step(x, core._linear_tuple, core.readout, v, psi,
                                                    init if core.state_keys else None, core._groups,
                                                    core.time_steps, core.params, B.SYNAPSE_MODE[mode])
         return [out, *v_next, *currents]
@@ -368,3 +368,39 @@ def test_a_core_without_read_out_trains_in_one_node_like_layer_by_layer(monkeypa
     assert "stack_backward" in calls
     for a, b in zip(*grads):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("family", ["qann", "osfd"])
+def test_a_grid_observation_flattened_by_the_first_synapse_takes_the_one_call_paths(family, monkeypatch):
+    """The maze's [C, H, W] window through an mlp backbone: Sequential(Flatten, Linear) first. Acting
+    and training run as one call / one node, equal to the layer-by-layer path."""
+    from tensordict import TensorDict
+    from torchrl.modules import set_recurrent_mode
+
+    from osfd_torchrl import make_model
+
+    torch.manual_seed(18)
+    core = make_model(family, (6, 3, 3), 4, hidden_sizes=(32, 16))
+    assert core._linear_stack and core._flatten_input
+    td = TensorDict({"observation": torch.randn(5, 1, 6, 3, 3), "is_init": torch.rand(5, 1, 1) < 0.3}, [5, 1])
+    for k in core.state_keys:
+        td[k] = torch.randn(5, 1, *core._state_shapes[k])
+    calls = []
+    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
+    with torch.no_grad():
+        acting = core(td[:, 0].clone())
+    assert calls == ["stack_forward"]
+    grads = []
+    for one_node in (True, False):
+        calls.clear()
+        core.zero_grad()
+        with contextlib.nullcontext() if one_node else _layer_by_layer(core), set_recurrent_mode(True):
+            out = core(td.clone())
+        (out["action_value"] ** 2).sum().backward()
+        assert ("stack_backward" in calls) == one_node
+        grads.append([out["action_value"].detach(), *[p.grad.clone() for p in core.parameters()]])
+    for a, b in zip(*grads):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    with _layer_by_layer(core), torch.no_grad():
+        layered = core(td[:, 0].clone())
+    torch.testing.assert_close(acting["action_value"], layered["action_value"], rtol=0, atol=0)

@@ -141,10 +141,16 @@ class LIFCore(TensorDictModuleBase):
         # plain-tuple view of the submodules: nn.Module attribute lookup costs ~0.4 us a time, which
         # adds up on the batch-1 acting path (parameters still live in self.synapses / self.readout)
         object.__setattr__(self, "_synapse_tuple", tuple(self.synapses))
-        # linear synapses and read-out: an acting step (no autograd) can run as one C++ call
-        self._linear_stack = all(type(m) is nn.Linear for m in self.synapses) and (
-            readout is None or type(readout) is nn.Linear)
-        object.__setattr__(self, "_hooked", (*self.synapses, *([readout] if readout is not None else [])))
+        # linear synapses and read-out (the first may flatten a grid observation first): a step can run
+        # as one C++ call on the Linear modules themselves
+        linears = [_as_linear(m, first=i == 0) for i, m in enumerate(self.synapses)]
+        self._linear_stack = all(m is not None for m in linears) and (readout is None or type(readout) is nn.Linear)
+        object.__setattr__(self, "_linear_tuple", tuple(linears) if self._linear_stack else ())
+        self._flatten_input = self._linear_stack and linears[0] is not self.synapses[0]
+        hooked = [*self.synapses, *([readout] if readout is not None else [])]
+        if self._flatten_input:  # a hook on the Flatten or on the Linear inside must see every call too
+            hooked += list(self.synapses[0])
+        object.__setattr__(self, "_hooked", tuple(hooked))
         n = len(self.synapses)
         self.membrane_keys = [f"{state_prefix}_v{i}" for i in range(n)] if self.carry else []
         self.feature_keys = [f"{state_prefix}_psi{i}" for i in range(n)] if self.carry and self.adaptive else []
@@ -216,11 +222,12 @@ class LIFCore(TensorDictModuleBase):
             raise RuntimeError(f"{type(self).__name__}(backend='fused') cannot run this call: "
                                f"{_backend.why_not_fused(x)} (use backend='auto' or 'reference')")
         if fused and self._linear_stack and not self._has_hooks():
+            flat = x.flatten(1) if self._flatten_input else x
             if not torch.is_grad_enabled():
-                return fused_stack_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
+                return fused_stack_step(flat, self._linear_tuple, self.readout, v, psi, init, self._groups,
                                         self.time_steps, self._params, self._synapse_mode())
             if self.time_steps == 1:  # one autograd node instead of one per synapse and layer
-                return fused_stack_train_step(x, self._synapse_tuple, self.readout, v, psi, init, self._groups,
+                return fused_stack_train_step(flat, self._linear_tuple, self.readout, v, psi, init, self._groups,
                                               self._params, self._kind, self.surrogate.alpha)
         params, synapses, adaptive = self._params, self._synapse_tuple, self._params.adaptive
         c_in = synapses[0](x)  # direct encoding: the same input current at every time step
@@ -418,6 +425,18 @@ class LIFCore(TensorDictModuleBase):
             return f"'auto' (reference: the kernel is {reason})"
         path = "one-call stack" if self._linear_stack else "fused layer steps"
         return f"'auto' (fused kernel, {path}, for float32 CPU input)"
+
+
+def _as_linear(m: nn.Module, first: bool) -> nn.Linear | None:
+    """The ``nn.Linear`` a synapse is (or, for the first, ``Sequential(Flatten(1), Linear)`` on a grid
+    observation, the Linear after the flatten), or None where the one-call step cannot run it."""
+    if type(m) is nn.Linear:
+        return m
+    if first and type(m) is nn.Sequential and len(m) == 2 and type(m[1]) is nn.Linear:
+        f = m[0]
+        if type(f) is nn.Flatten and f.start_dim == 1 and f.end_dim == -1:
+            return m[1]
+    return None
 
 
 def _bcast(m: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
