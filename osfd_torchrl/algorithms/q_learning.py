@@ -22,10 +22,11 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule, QValueModule
-from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.objectives import HardUpdate, SoftUpdate
 
 from ..errors import ConfigError
 from ..modules import IS_INIT
+from .dqn_loss import LeanDQNLoss
 from .finite import check_batch, check_grad_norm, check_loss
 from .optim import make_adam
 from .sarsa_loss import SARSALoss
@@ -202,8 +203,8 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
     if cfg.name == "sarsa":
         loss = SARSALoss(qnet, gamma=cfg.gamma, loss_function=cfg.loss, delay_value=True)
     else:
-        loss = DQNLoss(qnet, action_space=action_spec, delay_value=True, double_dqn=bool(cfg.double),
-                       loss_function=cfg.loss)
+        loss = LeanDQNLoss(qnet, action_space=action_spec, delay_value=True, double_dqn=bool(cfg.double),
+                           loss_function=cfg.loss)
         loss.make_value_estimator(gamma=cfg.gamma)
     if cfg.target_update == "hard":
         updater = HardUpdate(loss, value_network_update_interval=cfg.hard_update_interval)

@@ -1,0 +1,73 @@
+"""LeanDQNLoss computes what TorchRL's DQNLoss computes: loss, td_error and every gradient."""
+
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from torchrl.objectives import DQNLoss
+
+from osfd_torchrl.algorithms.dqn_loss import LeanDQNLoss
+from osfd_torchrl.train import make_collector, make_learner
+from osfd_torchrl.training.builders import build_env
+
+CONF = str(Path(__file__).parents[1] / "conf")
+CASES = [("ann", "dqn", "single"), ("osfd", "ddqn", "single"), ("osfd", "dqn", "single"),
+         ("snn", "ddqn", "single"), ("drqn", "ddqn", "slices"), ("osfd", "ddqn", "slices")]
+
+
+def _learner_and_sample(model: str, algo: str, replay: str):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("config", overrides=["logger.progress=false", "env=u_shape", f"algo={algo}", f"model={model}",
+                                           "model.hidden_sizes=[32,32]", f"algo.replay.mode={replay}",
+                                           "algo.replay.slice_len=4", "algo.replay.burn_in=1"])
+    torch.manual_seed(0)
+    learner = make_learner(cfg, build_env(cfg.env, 0, 1))
+    collector = make_collector(cfg, learner.policy, 200)
+    for data in collector:
+        learner._store(data)
+    collector.shutdown()
+    return learner, cfg
+
+
+@pytest.mark.parametrize("model, algo, replay", CASES, ids=["-".join(c) for c in CASES])
+def test_lean_dqn_loss_equals_torchrls_dqn_loss(model, algo, replay):
+    learner, cfg = _learner_and_sample(model, algo, replay)
+    qnet = learner.qnet
+    kwargs = dict(action_space=learner.explore.spec, delay_value=True, double_dqn=bool(cfg.algo.double),
+                  loss_function=cfg.algo.loss)
+    lean, torchrl = LeanDQNLoss(qnet, **kwargs), DQNLoss(qnet, **kwargs)
+    assert lean._online_is_module
+    for loss in (lean, torchrl):
+        loss.make_value_estimator(gamma=cfg.algo.gamma)
+    with torch.no_grad():  # online weights moved since collection (so recomputed next states differ from the
+        # stored ones), and a target that differs from the online network, the same in both losses
+        for p in qnet.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+        for t, u in zip(lean.target_value_network_params.values(True, True),
+                        torchrl.target_value_network_params.values(True, True)):
+            t.copy_(t + 0.01 * torch.randn_like(t))
+            u.copy_(t)
+    sample = learner._sample()
+    params = [p for p in qnet.parameters() if p.requires_grad]
+    results = []
+    for loss in (lean, torchrl):
+        s = sample.clone()
+        value = loss(s)["loss"]
+        results.append((value.detach(), s.get("td_error"), torch.autograd.grad(value, params)))
+    (v1, e1, g1), (v2, e2, g2) = results
+    torch.testing.assert_close(v1, v2, rtol=1e-6, atol=1e-7)
+    torch.testing.assert_close(e1, e2, rtol=1e-6, atol=1e-7)
+    for a, b in zip(g1, g2):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+def test_lean_dqn_loss_falls_back_when_the_network_does_not_hold_its_parameters(monkeypatch):
+    learner, cfg = _learner_and_sample("ann", "ddqn", "single")
+    lean = LeanDQNLoss(learner.qnet, action_space=learner.explore.spec, delay_value=True, double_dqn=True)
+    lean.make_value_estimator(gamma=0.9)
+    lean._online_is_module = False
+    called = []
+    monkeypatch.setattr(DQNLoss, "forward", lambda self, td: called.append(1) or {"loss": torch.zeros(())})
+    lean(learner._sample())
+    assert called == [1]
