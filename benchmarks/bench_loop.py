@@ -1,0 +1,213 @@
+"""Whole-loop efficiency of training: frames/s of ``osfd_torchrl.train``'s loop against the floor its
+parts set, each part measured alone in the same run (one thread, best of rounds).
+
+For a DQN config (as shipped, plus the env / model / backbone chosen here) the floor per frame is
+
+    env step alone + bare policy step + bare update / train_every
+
+- env step alone: the raw engine (the gymnasium env's ``step`` for a wrapped env, the native env's
+  ``_step`` and partial ``_reset`` for a batched one), random actions, the same number of boards, per board;
+- bare policy step: the network called directly on a prebuilt TensorDict, one action per board
+  (no Q-value module, exploration or collector), per board;
+- bare update: the network's own Double-DQN update at the minibatch size, called directly: online
+  forward + backward, the two no-grad passes on the next states, MSE, fused Adam; no replay
+  sampling, loss module or target updater.
+
+Loop efficiency = the loop's measured frames/s / the floor's frames/s (goal of issue 13: >= 0.7). Ends
+with machine-readable lines such as ``loop efficiency dqn osfd mlp maze: 0.74`` and
+``ratio default/one-env dqn osfd maze frames/s: 2.10``.
+
+Usage: python benchmarks/bench_loop.py [--frames 3000] [--envs maze pacman] [--models ann osfd]
+       [--backbones mlp grid] [--num-envs N]  (default: the config's collector.num_envs)
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+
+from osfd_torchrl.algorithms.optim import make_adam
+from osfd_torchrl.modules import LIFCore
+from osfd_torchrl.train import make_collector, make_learner
+from osfd_torchrl.training.builders import build_env
+
+CONF = str(Path(__file__).parents[1] / "conf")
+ENVS = {"maze": "u_shape", "pacman": "mediumClassic"}
+
+
+def cfg_of(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=["logger.progress=false", *overrides])
+
+
+def best_us(fn, budget: float = 0.3, rounds: int = 5) -> float:
+    """Best per-call time (µs) over ``rounds`` of enough calls for ~budget/rounds seconds each."""
+    fn()
+    fn()
+    t0, n = time.perf_counter(), 0
+    while time.perf_counter() - t0 < budget / rounds:
+        fn()
+        n += 1
+    best = float("inf")
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(max(3, n)):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / max(3, n))
+    return best * 1e6
+
+
+def env_alone_us(env) -> float:
+    """The raw engine's step per board (µs), random actions, finished boards reset as the env does."""
+    base = env.base_env
+    n = max(1, env.batch_size.numel())
+    gym_env = getattr(base, "_env", None)
+    if gym_env is not None and n == 1:  # a wrapped gymnasium env: its own step
+        gym_env.reset(seed=0)
+        space = gym_env.action_space
+        space.seed(0)
+
+        def step():
+            _, _, term, trunc, _ = gym_env.step(space.sample())
+            if term or trunc:
+                gym_env.reset()
+        return best_us(step)
+    base.reset()
+    spec = base.full_action_spec[base.action_key]
+    done_key = "done"
+
+    def step():
+        td = TensorDict({base.action_key: spec.rand()}, base.batch_size)
+        out = base._step(td)
+        done = out.get(done_key)
+        if done.any():
+            base._reset(TensorDict({"_reset": done}, base.batch_size))
+    return best_us(step) / n
+
+
+def _prebuilt(net, batch: int, obs_shape) -> TensorDict:
+    td = TensorDict({"observation": torch.rand(batch, *obs_shape),
+                     "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
+    if isinstance(net, LIFCore):
+        for k in net.state_keys:
+            td[k] = torch.rand(batch, *net._state_shapes[k])
+    return td
+
+
+def policy_alone_us(net, boards: int, obs_shape) -> float:
+    """The network called directly for one action per board (µs per board)."""
+    td = _prebuilt(net, boards, obs_shape)
+
+    def act():
+        with torch.no_grad():
+            net(td)
+    return best_us(act) / boards
+
+
+def update_alone_us(net, batch: int, obs_shape, n_actions: int, gamma: float, lr: float) -> float:
+    """The network's own Double-DQN update at ``batch``, called directly (µs)."""
+    target = copy.deepcopy(net)
+    for p in target.parameters():
+        p.requires_grad_(False)
+    optim = make_adam(net.parameters(), lr=lr)
+    obs, nobs = torch.rand(batch, *obs_shape), torch.rand(batch, *obs_shape)
+    a = torch.randint(n_actions, (batch, 1))
+    r, term = torch.rand(batch, 1), torch.zeros(batch, 1)
+    if isinstance(net, LIFCore):
+        n = len(net.synapses)
+        states = [torch.rand(batch, *s) for s in net.layer_shapes]
+        psi = states if net.params.adaptive else [None] * n
+
+        def q(module, x):
+            return module._decide(x, states, psi, None)[0]
+    else:
+        def q(module, x):
+            return module.net(x)
+
+    def update():
+        pred = q(net, obs).gather(-1, a)
+        with torch.no_grad():
+            best = q(net, nobs).argmax(-1, keepdim=True)
+            y = r + gamma * (1 - term) * q(target, nobs).gather(-1, best)
+        loss = F.mse_loss(pred, y)
+        optim.zero_grad()
+        loss.backward()
+        optim.step()
+    return best_us(update)
+
+
+def loop_fps(cfg, frames: int, warmup: int) -> float:
+    """Frames/s of collection + updates (the training loop without logging), after ``warmup`` frames."""
+    torch.manual_seed(0)
+    learner = make_learner(cfg, build_env(cfg.env, 0, 1))
+    collector = make_collector(cfg, learner.policy, frames + warmup)
+    seen, start, base = 0, None, 0
+    for data in collector:
+        seen += data.numel()
+        learner.update(data, seen)
+        if start is None and seen >= warmup:
+            start, base = time.perf_counter(), seen
+    collector.shutdown()
+    return (seen - base) / (time.perf_counter() - start)
+
+
+def measure(cfg, frames: int) -> dict[str, float]:
+    boards = int(cfg.collector.num_envs)
+    env = build_env(cfg.env, 0, boards)
+    learner = make_learner(cfg, build_env(cfg.env, 0, 1))
+    net = learner.qnet[0]
+    obs_shape = tuple(env.observation_spec["observation"].shape[env.batch_dims:])
+    n_actions = env.action_spec_unbatched.shape[-1]
+    parts = {"env": env_alone_us(env), "policy": policy_alone_us(net, boards, obs_shape),
+             "update": update_alone_us(copy.deepcopy(net), int(cfg.algo.batch_size), obs_shape, n_actions,
+                                       float(cfg.algo.gamma), float(cfg.algo.lr))}
+    env.close()
+    floor_us = parts["env"] + parts["policy"] + parts["update"] / float(cfg.algo.train_every)
+    fps = loop_fps(cfg, frames, warmup=max(int(cfg.algo.init_random_frames) + 200, 500))
+    return {**parts, "floor_fps": 1e6 / floor_us, "fps": fps, "efficiency": fps * floor_us / 1e6}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=3000)
+    ap.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
+    ap.add_argument("--models", nargs="+", default=["ann", "osfd"])
+    ap.add_argument("--backbones", nargs="+", default=["mlp", "grid"])
+    ap.add_argument("--num-envs", type=int, default=None, help="collector.num_envs (default: the config's)")
+    ap.add_argument("--compare-one-env", action="store_true", help="also the loop with collector.num_envs=1")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    lines = []
+    print("DQN loop, one thread; parts in µs per frame (update: µs per update)")
+    print(f"{'config':<28}{'boards':>7}{'env':>8}{'policy':>8}{'update':>9}{'floor/s':>9}{'loop/s':>9}{'eff':>6}")
+    for env in args.envs:
+        for model in args.models:
+            for backbone in args.backbones:
+                over = [f"env={ENVS[env]}", "algo=ddqn", f"model={model}", f"model.backbone={backbone}"]
+                if args.num_envs is not None:
+                    over.append(f"collector.num_envs={args.num_envs}")
+                cfg = cfg_of(*over)
+                r = measure(cfg, args.frames)
+                name = f"dqn {model} {backbone} {env}"
+                print(f"{name:<28}{int(cfg.collector.num_envs):>7}{r['env']:>8.0f}{r['policy']:>8.0f}{r['update']:>9.0f}"
+                      f"{r['floor_fps']:>9.0f}{r['fps']:>9.0f}{r['efficiency']:>6.2f}")
+                lines.append(f"loop efficiency {name}: {r['efficiency']:.2f}")
+                if args.compare_one_env and backbone == args.backbones[0]:
+                    one = loop_fps(cfg_of(*over, "collector.num_envs=1"), args.frames, 500)
+                    lines.append(f"ratio default/one-env dqn {model} {env} frames/s: {r['fps'] / one:.2f} "
+                                 f"({r['fps']:.0f} vs {one:.0f})")
+    print()
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    np.random.seed(0)
+    main()
