@@ -71,7 +71,7 @@ def bytes_per_transition(family: str, half: bool) -> float:
     cfg = cfg_of(f"model={family}", "env=u_shape", "collector.frames_per_batch=64", "total_frames=64")
     learner = make_learner(cfg, build_env(cfg.env, 0))
     collector = make_collector(cfg, learner.policy, 64)
-    data = next(iter(collector)).reshape(-1)
+    data = next(iter(collector)).reshape(-1).select(*learner.replay_keys, strict=False)  # what replay stores
     collector.shutdown()
     if half:
         cast_state(data, learner.state_keys, torch.float16)

@@ -71,3 +71,16 @@ def test_lean_dqn_loss_falls_back_when_the_network_does_not_hold_its_parameters(
     monkeypatch.setattr(DQNLoss, "forward", lambda self, td: called.append(1) or {"loss": torch.zeros(())})
     lean(learner._sample())
     assert called == [1]
+
+
+@pytest.mark.parametrize("model, algo, replay", [("osfd", "ddqn", "single"), ("drqn", "ddqn", "slices"),
+                                                 ("osfd", "sarsa", "single")])
+def test_the_loss_never_reads_the_stored_next_state(model, algo, replay):
+    """The replay leaves ("next", state) out: the online pass writes it from the stored state first."""
+    learner, _ = _learner_and_sample(model, algo, replay)
+    assert not any(k in learner.replay_keys for k in [("next", s) for s in learner.state_keys])
+    sample = learner._sample()
+    full = sample.clone()
+    for k in learner.state_keys:  # what the stored next state would be: anything, it is overwritten
+        full.set(("next", k), torch.randn_like(sample.get(k)))
+    torch.testing.assert_close(learner.loss(sample)["loss"], learner.loss(full)["loss"], rtol=0, atol=0)

@@ -159,8 +159,9 @@ def test_replay_stores_what_the_loss_reads_and_nothing_else(family, algo, mode):
         learner.update(data, 0)  # frame 0: store only, no gradient step
     collector.shutdown()
     stored = set(learner.buffer[:].keys(True, True)) - {"index"}
-    wanted = set(learner.loss.in_keys) | ({("collector", "traj_ids")} if mode == "slices" else set())
-    assert stored == wanted
+    recomputed = {("next", k) for k in learner.state_keys}  # the online pass writes them before the target reads
+    wanted = (set(learner.loss.in_keys) - recomputed) | ({("collector", "traj_ids")} if mode == "slices" else set())
+    assert stored == wanted and not stored & recomputed
     sample = learner._sample()
     assert sample.batch_dims == (1 if family == "ann" else 2)
     loss = learner.loss(sample)["loss"]

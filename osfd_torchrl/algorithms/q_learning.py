@@ -5,7 +5,8 @@ Replay, ``replay.mode``:
 - ``single``: transitions with their stored state (the paper's protocol). For a stateful family a
   sample ``[N]`` is replayed as ``[N, 1]`` (N length-1 sequences), because the losses run the core in
   recurrent mode; a stateless family replays ``[N]`` as it is.
-The buffer stores only the keys the loss reads (``QLearner.replay_keys``).
+The buffer stores only the keys the loss reads (``QLearner.replay_keys``), less ``("next", state)``,
+which the loss's online pass recomputes from the stored state before anything reads it.
 - ``slices``: ``SliceSampler`` sequences ``[S, L]`` (time last); ``("next", "is_init")`` is OR-ed with
   ``"is_init"`` after sampling (docs/design.md §2) and the first ``burn_in`` steps of every slice only warm
   the state up (masked out of the loss). ``auto`` picks slices for ``drqn`` (TorchRL's LSTMModule
@@ -98,7 +99,11 @@ class QLearner:
         self.max_grad_norm = float(cfg.max_grad_norm)
         length = int(cfg.replay.slice_len)  # slices: whole slices per minibatch
         self.minibatch_rows = self.batch_size if self.mode == "single" else max(self.batch_size // length, 1) * length
-        keys = list(self.loss.in_keys)
+        # ("next", state) is never read from replay: both losses run the online network on the root
+        # first, which writes ("next", state) from the stored state (tests/test_dqn_loss.py); storing
+        # it would double a spiking network's bytes per transition and its sampling cost
+        recomputed = {("next", k) for k in self.state_keys}
+        keys = [k for k in self.loss.in_keys if k not in recomputed]
         if self.mode == "slices":
             keys.append(("collector", "traj_ids"))
         self.replay_keys = list(dict.fromkeys(keys))
