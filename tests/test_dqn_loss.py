@@ -84,3 +84,26 @@ def test_the_loss_never_reads_the_stored_next_state(model, algo, replay):
     for k in learner.state_keys:  # what the stored next state would be: anything, it is overwritten
         full.set(("next", k), torch.randn_like(sample.get(k)))
     torch.testing.assert_close(learner.loss(sample)["loss"], learner.loss(full)["loss"], rtol=0, atol=0)
+
+
+def test_the_bound_target_network_follows_target_updates_and_loaded_state():
+    """The target copy is bound once; HardUpdate's in-place copies and load_state_dict reach it."""
+    from torchrl.objectives import HardUpdate
+
+    learner, cfg = _learner_and_sample("osfd", "ddqn", "single")
+    kwargs = dict(action_space=learner.explore.spec, delay_value=True, double_dqn=True)
+    lean, torchrl = LeanDQNLoss(learner.qnet, **kwargs), DQNLoss(learner.qnet, **kwargs)
+    for loss in (lean, torchrl):
+        loss.make_value_estimator(gamma=0.9)
+    sample = learner._sample()
+    lean(sample.clone())  # binds the target copy
+    with torch.no_grad():
+        for p in learner.qnet.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    for loss in (lean, torchrl):
+        HardUpdate(loss, value_network_update_interval=1).step()  # target <- the moved online weights
+    torch.testing.assert_close(lean(sample.clone())["loss"], torchrl(sample.clone())["loss"], rtol=1e-6, atol=1e-7)
+    state = {k: v + 0.05 if "target" in k else v for k, v in lean.state_dict().items()}
+    lean.load_state_dict(state)
+    torchrl.load_state_dict(state)
+    torch.testing.assert_close(lean(sample.clone())["loss"], torchrl(sample.clone())["loss"], rtol=1e-6, atol=1e-7)

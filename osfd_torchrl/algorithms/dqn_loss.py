@@ -6,11 +6,14 @@ Double DQN's next-action pass, although they already are the network's own param
 functional conversion keeps the module's ``Parameter`` objects), and it rebuilds the next state with
 ``step_mdp`` and two clones. Each swap costs ~45 µs there and back; on a 1-2 ms update that is a
 large share of what the loss adds to its arithmetic. ``LeanDQNLoss`` runs the online passes on the
-module as it is (checked at construction: the module holds exactly ``value_network_params``), keeps
-the one swap the target pass needs, and runs the next-state passes on the copied ``"next"`` entry.
+module as it is (checked at construction: the module holds exactly ``value_network_params``), runs
+the target pass on a copy of the network bound to the target parameters once (no swap per call),
+without autograd, and runs the next-state passes on the copied ``"next"`` entry.
 """
 
 from __future__ import annotations
+
+import copy
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -37,6 +40,21 @@ class LeanDQNLoss(DQNLoss):
         own = {id(p) for p in self.value_network.parameters()}
         params = list(self.value_network_params.values(True, True))
         self._online_is_module = len(params) == len(own) and all(id(p) in own for p in params)
+        object.__setattr__(self, "_target_net", None)  # plain attributes: outside the module tree
+        object.__setattr__(self, "_target_leaf", None)
+
+    def _target_network(self):
+        """A copy of the value network holding the target parameters themselves (bound once, not
+        swapped in per call): target updates (``HardUpdate``/``SoftUpdate``, ``load_state_dict``) write
+        those tensors in place, so the copy always computes with the current target. Rebound if the
+        tensors are replaced (``.to(...)``). Kept out of the module tree: no new state_dict entries."""
+        leaf = next(iter(self.target_value_network_params.values(True, True)))
+        if self._target_net is None or self._target_leaf is not leaf:
+            net = copy.deepcopy(self.value_network)
+            self.target_value_network_params.to_module(net)  # no context: the target tensors stay bound
+            object.__setattr__(self, "_target_net", net)
+            object.__setattr__(self, "_target_leaf", leaf)
+        return self._target_net
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         if not self._online_is_module:
@@ -50,8 +68,10 @@ class LeanDQNLoss(DQNLoss):
             with torch.no_grad():
                 self.value_network(nxt)  # online network picks the next action
             next_action = nxt.get(keys.action)
-        with self.target_value_network_params.to_module(self.value_network, preserve_module_state=False):
-            self.value_network(nxt)
+        # no gradient reaches the target network's values (constants of the loss): without autograd the
+        # pass is the plain acting step, not a training step that keeps its backward's tensors
+        with torch.no_grad():
+            self._target_network()(nxt)
         next_pred_val = nxt.get(keys.action_value)
         if self.double_dqn:
             next_value = _select(self.action_space, next_action, next_pred_val, keepdim=True)
