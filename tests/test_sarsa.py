@@ -47,3 +47,21 @@ def test_next_action_is_the_following_step_and_cut_transitions_are_dropped():
     # kept: t=0 (a'=a_1), t=1 (terminal), t=2 (a'=a_3); dropped: t=3 (truncated), t=4 (end of batch)
     assert out.shape == (3,)
     assert out["next", "action"][0].tolist() == [0, 1] and out["next", "action"][2].tolist() == [1, 0]
+
+
+def test_the_target_pass_follows_target_updates_made_after_the_first_call():
+    """The target network is a copy bound to the target parameters once: in-place updates reach it."""
+    from torchrl.objectives import HardUpdate
+
+    obs, nxt = torch.tensor([[1.0, 1.0, 0.0]]), torch.tensor([[3.0, 5.0, 0.0]])
+    td = TensorDict({"observation": obs, "action": torch.tensor([[1, 0]]),
+                     "next": {"observation": nxt, "action": torch.tensor([[1, 0]]), "reward": torch.tensor([[0.5]]),
+                              "terminated": torch.tensor([[False]]), "done": torch.tensor([[False]])}}, [1])
+    qnet = _qnet()
+    loss = SARSALoss(qnet, gamma=0.9)
+    loss(td.clone())  # binds the target copy: Q_target(s', 0) = 3
+    with torch.no_grad():
+        qnet[0].module.weight[0, 0] = 2.0  # online Q(., 0) doubles: Q(s, 0) = 2, Q(s', 0) = 6
+    HardUpdate(loss, value_network_update_interval=1).step()
+    target = 0.5 + 0.9 * 6.0
+    assert torch.allclose(loss(td.clone())["loss"], torch.tensor((2.0 - target) ** 2))

@@ -28,18 +28,17 @@ def _select(action_space: str, action: torch.Tensor, values: torch.Tensor, keepd
     return _select_action_value(action_space, action, values, keepdim=keepdim)
 
 
-class LeanDQNLoss(DQNLoss):
-    """``DQNLoss`` (same arguments) with the online passes run without parameter swaps.
+class BoundNetworks:
+    """For a TorchRL ``LossModule`` with ``value_network`` and (delayed) target parameters: run the
+    online network as the module it is, and the target network as a copy bound to the target
+    parameters once, instead of swapping parameters in and out per pass (~45 µs a swap each way)."""
 
-    Falls back to ``DQNLoss.forward`` where its shortcut would not compute the same thing: a value
-    network whose parameters are not ``value_network_params`` (e.g. after a user swapped them).
-    """
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def _init_bound_networks(self) -> None:
         own = {id(p) for p in self.value_network.parameters()}
         params = list(self.value_network_params.values(True, True))
-        self._online_is_module = len(params) == len(own) and all(id(p) in own for p in params)
+        # TorchRL's functional conversion keeps the module's Parameter objects: then the online pass
+        # needs no swap (checked, not assumed)
+        object.__setattr__(self, "_online_is_module", len(params) == len(own) and all(id(p) in own for p in params))
         object.__setattr__(self, "_target_net", None)  # plain attributes: outside the module tree
         object.__setattr__(self, "_target_leaf", None)
 
@@ -55,6 +54,18 @@ class LeanDQNLoss(DQNLoss):
             object.__setattr__(self, "_target_net", net)
             object.__setattr__(self, "_target_leaf", leaf)
         return self._target_net
+
+
+class LeanDQNLoss(BoundNetworks, DQNLoss):
+    """``DQNLoss`` (same arguments) with the online passes run without parameter swaps.
+
+    Falls back to ``DQNLoss.forward`` where its shortcut would not compute the same thing: a value
+    network whose parameters are not ``value_network_params`` (e.g. after a user swapped them).
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._init_bound_networks()
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         if not self._online_is_module:

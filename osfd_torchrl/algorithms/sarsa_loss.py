@@ -18,6 +18,8 @@ from torchrl.envs.utils import step_mdp
 from torchrl.objectives import LossModule
 from torchrl.objectives.utils import distance_loss
 
+from .dqn_loss import BoundNetworks
+
 
 def select_action_value(values: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """Q of the taken action; ``action`` one-hot (``[..., n]``) or an index (``[...]`` / ``[..., 1]``)."""
@@ -27,7 +29,7 @@ def select_action_value(values: torch.Tensor, action: torch.Tensor) -> torch.Ten
     return values.gather(-1, idx.long()).squeeze(-1)
 
 
-class SARSALoss(LossModule):
+class SARSALoss(BoundNetworks, LossModule):
     """On-policy TD(0) loss: ``(Q(s, a) - [r + gamma * (1 - terminated) * Q_target(s', a')])^2``.
 
     Args:
@@ -63,6 +65,7 @@ class SARSALoss(LossModule):
         self.value_network_in_keys = value_network.in_keys
         self.register_buffer("gamma", torch.tensor(float(gamma)))
         self.loss_function = loss_function
+        self._init_bound_networks()
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass
@@ -77,14 +80,19 @@ class SARSALoss(LossModule):
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         k = self.tensor_keys
         td = tensordict.clone(False)
-        with self.value_network_params.to_module(self.value_network):
+        if self._online_is_module:  # the network holds the online parameters: no swap (BoundNetworks)
             self.value_network(td)
+        else:
+            with self.value_network_params.to_module(self.value_network):
+                self.value_network(td)
         pred = select_action_value(td.get(k.action_value), tensordict.get(k.action))
         with torch.no_grad():
             nxt = step_mdp(td, keep_other=False)
-            params = self.target_value_network_params if self.delay_value else self.value_network_params.detach()
-            with params.to_module(self.value_network):
-                self.value_network(nxt)
+            if self.delay_value:
+                self._target_network()(nxt)
+            else:
+                with self.value_network_params.detach().to_module(self.value_network):
+                    self.value_network(nxt)
             q_next = select_action_value(nxt.get(k.action_value), tensordict.get(k.next_action))
             reward = tensordict.get(("next", k.reward)).squeeze(-1)
             terminated = tensordict.get(("next", k.terminated)).squeeze(-1)
