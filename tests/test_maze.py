@@ -138,3 +138,20 @@ def test_an_action_outside_the_space_is_rejected():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="outside the action space"):
         env.step(4)
+
+
+def test_maze_env_leaves_no_model_file_in_the_temp_dir_even_when_unpickled(tmp_path, monkeypatch):
+    import glob
+    import os
+    import pickle
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # gymnasium-robotics writes next to gettempdir()
+    pattern = os.path.join(tempfile.gettempdir(), "ant_maze*.xml")
+    env = MazeEnv("u_shape", frame_skip=7)
+    copy = pickle.loads(pickle.dumps(env))  # PointMazeEnv rebuilds itself (and its file) on unpickling
+    assert glob.glob(pattern) == []
+    assert copy.sim.point_env.frame_skip == 7
+    copy.reset(seed=0)
+    env.reset(seed=0)
+    assert np.array_equal(copy.step(1)[0], env.step(1)[0])

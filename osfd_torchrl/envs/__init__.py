@@ -2,6 +2,7 @@
 
 from .dmlab import LEVEL_NAMES as DMLAB_LEVELS
 from .factory import make_env
+from .maze.batched import BatchedMazeEnv
 from .maze.env import MazeEnv
 from .maze.maps import MAZE_TASKS
 from .pacman.env import PacmanEnv
@@ -11,5 +12,5 @@ from .registry import DMLAB_IDS, MAZE_IDS, PACMAN_IDS, register_envs
 
 register_envs()
 
-__all__ = ["DMLAB_IDS", "DMLAB_LEVELS", "LAYOUT_NAMES", "MAZE_IDS", "MAZE_TASKS", "PACMAN_IDS", "MazeEnv",
-           "PacmanEnv", "PacmanTorchEnv", "load_layout", "make_env", "register_envs"]
+__all__ = ["DMLAB_IDS", "DMLAB_LEVELS", "LAYOUT_NAMES", "MAZE_IDS", "MAZE_TASKS", "PACMAN_IDS", "BatchedMazeEnv",
+           "MazeEnv", "PacmanEnv", "PacmanTorchEnv", "load_layout", "make_env", "register_envs"]

@@ -2,8 +2,9 @@
 
 Names:
 - ``maze:<task>`` (``maze:u_shape``, ``maze:spiral``, ...): ``MazeEnv`` through ``GymWrapper``,
-  with ``info["success"]`` read into the tensordict; ``num_envs > 1`` gives a ``SerialEnv`` (or a
-  ``ParallelEnv`` with ``parallel=True``).
+  with ``info["success"]`` read into the tensordict; ``num_envs > 1`` gives the native batched
+  ``BatchedMazeEnv`` (``batch_size=[num_envs]``, board i seeded with ``seed + i``: the episodes of
+  ``num_envs`` one-env makes), or a ``ParallelEnv`` of one-env makes with ``parallel=True``.
 - ``pacman:<layout>`` (``pacman:mediumClassic``, a layout file path after the colon also works):
   the native batched ``PacmanTorchEnv`` with ``batch_size=[num_envs]``.
 - ``dmlab:<level>`` (``dmlab:nav_maze_static``, ...): a MiniWorld stand-in for a DeepMind Lab task
@@ -13,7 +14,8 @@ Names:
   ``num_envs > 1`` gives one gymnasium ``SyncVectorEnv`` (a ``ParallelEnv`` with ``parallel=True``).
 
 Every env gets ``InitTracker`` (the ``is_init`` key the spiking core needs), ``StepCounter`` and
-``RewardSum``; float64 observations become float32.
+``RewardSum``, except the batched maze, which writes ``is_init``, ``step_count`` and
+``episode_reward`` itself (no transform per step); float64 observations become float32.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from torchrl.envs import (
 from torchrl.envs.gym_like import default_info_dict_reader
 
 from .dmlab import LEVEL_NAMES
+from .maze.batched import BatchedMazeEnv
 from .maze.env import MazeEnv
 from .maze.maps import MAZE_TASKS
 from .pacman.torchrl_env import PacmanTorchEnv
@@ -101,8 +104,16 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
     frame_stack = int(options.pop("frame_stack", 1) or 1) if kind == "dmlab" else 1
     if frame_stack < 1:
         raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
+    native = False  # the base env writes is_init, step_count and episode_reward itself
     if kind == "pacman" and arg:
         base: EnvBase = PacmanTorchEnv(arg, num_envs=num_envs, seed=seed, **options)
+    elif kind == "maze" and arg and num_envs > 1 and not parallel:
+        if options.get("render_mode") is not None:
+            raise ValueError(f"render_mode={options['render_mode']!r}: rendering needs num_envs=1 "
+                             f"(the batched maze of num_envs={num_envs} boards does not render)")
+        options.pop("render_mode", None)
+        base = BatchedMazeEnv(arg, num_envs=int(num_envs), seed=seed, **options)
+        native = True
     else:
         if kind == "maze" and arg:
             if arg not in MAZE_TASKS:
@@ -124,7 +135,7 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
         else:
             fns = [functools.partial(build, None if seed is None else seed + i, options) for i in range(num_envs)]
             base = (ParallelEnv if parallel else SerialEnv)(num_envs, fns)
-    env = TransformedEnv(base, Compose(InitTracker(), StepCounter(), RewardSum()))
+    env = TransformedEnv(base, Compose() if native else Compose(InitTracker(), StepCounter(), RewardSum()))
     if kind == "dmlab":
         # GymWrapper calls a uint8 image "pixels"; the models read "observation"
         env.append_transform(RenameTransform(in_keys=["pixels"], out_keys=["observation"]))

@@ -18,6 +18,7 @@ Reward: +1 and the episode ends when the ball is within 0.45 of the goal (``info
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -31,6 +32,38 @@ _S = math.sqrt(0.5)
 COMPASS4 = np.array([[0, 1], [1, 0], [0, -1], [-1, 0]], dtype=np.float32)  # N E S W (world x right, y up)
 COMPASS8 = np.array([[0, 1], [_S, _S], [1, 0], [_S, -_S], [0, -1], [-_S, -_S], [-1, 0], [-_S, _S]],
                     dtype=np.float32)
+
+
+def compass(n_actions: int) -> np.ndarray:
+    """The ``[n_actions, 2]`` unit forces of the discrete actions (4: N E S W; 8: with the diagonals)."""
+    return COMPASS4 if n_actions == 4 else COMPASS8
+
+
+def resolve_map(task: str | None, maze_map: list[list] | None) -> list[list]:
+    """The map of ``task`` (or ``maze_map`` itself), validated; ``ValueError`` names what is wrong."""
+    if maze_map is None:
+        if task not in MAZE_TASKS:
+            raise ValueError(f"unknown maze task {task!r}; valid tasks: {', '.join(MAZE_TASKS)}")
+        maze_map = MAZE_TASKS[task]
+    validate_map(maze_map, task or "maze_map")
+    return maze_map
+
+
+def check_options(radius: int | None, n_actions: int, frame_skip: int) -> None:
+    check_radius(radius)
+    if n_actions not in (4, 8):
+        raise ValueError(f"n_actions must be 4 or 8, got {n_actions}")
+    if int(frame_skip) != frame_skip or frame_skip < 1:
+        raise ValueError(f"frame_skip must be a positive integer, got {frame_skip}")
+
+
+def _forget_model_file(sim) -> None:
+    """Remove the ``ant_maze<time>.xml`` that gymnasium-robotics' ``Maze.make_maze`` writes to the system
+    temp dir and never removes: the model is compiled by then, nothing reads the file again."""
+    try:
+        os.remove(sim.tmp_xml_file_path)
+    except (AttributeError, OSError):
+        pass
 
 
 class MazeEnv(gym.Env):
@@ -67,16 +100,8 @@ class MazeEnv(gym.Env):
     ) -> None:
         from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
 
-        if maze_map is None:
-            if task not in MAZE_TASKS:
-                raise ValueError(f"unknown maze task {task!r}; valid tasks: {', '.join(MAZE_TASKS)}")
-            maze_map = MAZE_TASKS[task]
-        validate_map(maze_map, task or "maze_map")
-        check_radius(radius)
-        if n_actions not in (4, 8):
-            raise ValueError(f"n_actions must be 4 or 8, got {n_actions}")
-        if int(frame_skip) != frame_skip or frame_skip < 1:
-            raise ValueError(f"frame_skip must be a positive integer, got {frame_skip}")
+        maze_map = resolve_map(task, maze_map)
+        check_options(radius, n_actions, frame_skip)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.task, self.radius, self.discrete = task, radius, discrete
@@ -86,11 +111,13 @@ class MazeEnv(gym.Env):
         self.render_mode = render_mode
         self.sim = PointMazeEnv(maze_map=[list(r) for r in maze_map], continuing_task=False, reward_type="sparse",
                                 render_mode="rgb_array" if render_mode == "rgb_array" else None)
-        self.sim.point_env.frame_skip = int(frame_skip)  # N physics steps inside MuJoCo per decision
+        _forget_model_file(self.sim)
+        self.frame_skip = int(frame_skip)
+        self.sim.point_env.frame_skip = self.frame_skip  # N physics steps inside MuJoCo per decision
         self.maze = self.sim.maze
         self.walls = np.array([[1.0 if c == 1 else 0.0 for c in row] for row in maze_map], dtype=np.float32)
         self.height, self.width = self.walls.shape
-        self._compass = COMPASS4 if n_actions == 4 else COMPASS8
+        self._compass = compass(n_actions)
         self.action_space = (spaces.Discrete(n_actions) if discrete
                              else spaces.Box(-1.0, 1.0, (2,), dtype=np.float32))
         n_map = 2 + int(self.visited_channel) + (1 if radius is None else 0)
@@ -169,6 +196,13 @@ class MazeEnv(gym.Env):
                 rows.append(line)
             return "\n".join(rows) + "\n"
         return None
+
+    def __setstate__(self, state: dict) -> None:
+        # unpickling rebuilds PointMazeEnv from its constructor arguments: it writes the file anew and
+        # forgets the frame skip set above
+        self.__dict__.update(state)
+        _forget_model_file(self.sim)
+        self.sim.point_env.frame_skip = self.frame_skip
 
     def close(self) -> None:
         self.sim.close()
