@@ -14,7 +14,7 @@ threads: 1                   # torch intra-op threads per run (seeds run as para
 check_finite: true           # stop at the first NaN/inf in a collected batch, a loss or a gradient norm
 
 collector:                   # algo=ppo sets these two itself: its batch is [algo.num_envs, algo.rollout_len]
-  frames_per_batch: 100      # frames collected between rounds of updates
+  frames_per_batch: 100      # frames collected between rounds of updates (rounded up to a multiple of num_envs)
   num_envs: 1                # envs stepped together (gym ids: one SyncVectorEnv; pacman: batched)
   workers: 1                 # >1: TorchRL MultiSyncCollector over that many processes
 

@@ -85,13 +85,17 @@ def make_learner(cfg: DictConfig, env):
 
 
 def make_collector(cfg: DictConfig, policy, remaining: int):
-    """``collector.num_envs`` envs, ``collector.frames_per_batch`` frames a batch; under algo=ppo the batch is
+    """``collector.num_envs`` envs, ``collector.frames_per_batch`` frames a batch (rounded up to a whole
+    number of steps of all envs, as the collector would, without its warning); under algo=ppo the batch is
     ``[algo.num_envs, algo.rollout_len]`` (conf/algo/ppo.yaml points the collector's keys at it, and
     ``validate_config`` refuses a collector value that disagrees)."""
     ppo = cfg.algo.name == "ppo"
     num_envs = cfg.algo.num_envs if ppo else int(cfg.collector.num_envs)
     continuous = bool(cfg.algo.get("continuous", False))
-    frames_per_batch = num_envs * cfg.algo.rollout_len if ppo else cfg.collector.frames_per_batch
+    if ppo:
+        frames_per_batch = num_envs * cfg.algo.rollout_len
+    else:
+        frames_per_batch = -(-int(cfg.collector.frames_per_batch) // num_envs) * num_envs
     workers = int(cfg.collector.workers)
     if workers > 1:
         fns = [env_factory(cfg.env, cfg.seed + 1000 * i, num_envs, continuous) for i in range(workers)]

@@ -137,6 +137,21 @@ def test_vectorized_collection_for_q_learning(tmp_path):
     assert int(rows(tmp_path)[-1]["frames"]) >= 200 and float(rows(tmp_path)[-1]["updates"]) > 0
 
 
+def test_a_batch_is_a_whole_number_of_steps_of_all_envs():
+    """frames_per_batch=100 on 16 maze boards: 7 steps of every board (112 frames), no collector warning."""
+    import warnings
+
+    from osfd_torchrl.train import make_collector
+
+    cfg = cfg_of("algo=dqn", "model=ann", "env=u_shape", "collector.num_envs=16", "collector.frames_per_batch=100")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        collector = make_collector(cfg, None, 224)
+        data = next(iter(collector))
+    collector.shutdown()
+    assert data.shape == (16, 7)
+
+
 @pytest.mark.parametrize("env, extra", [("env=smallGrid", []), ("env=cartpole", ["collector.num_envs=2"])])
 def test_drqn_slices_train_on_batched_envs(env, extra, tmp_path):
     """Slices of a batched env ([B, T] batches: Pac-Man's native batch, or several envs) replay fine."""
