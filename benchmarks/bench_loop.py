@@ -31,12 +31,13 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
+from bench_training import loop_rate  # the training loop's frames/s (benchmarks/ is on the path as a script)
 from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 
 from osfd_torchrl.algorithms.optim import make_adam
 from osfd_torchrl.modules import LIFCore
-from osfd_torchrl.train import make_collector, make_learner
+from osfd_torchrl.train import make_learner
 from osfd_torchrl.training.builders import build_env
 
 CONF = str(Path(__file__).parents[1] / "conf")
@@ -144,21 +145,6 @@ def update_alone_us(net, batch: int, obs_shape, n_actions: int, gamma: float, lr
     return best_us(update)
 
 
-def loop_fps(cfg, frames: int, warmup: int) -> float:
-    """Frames/s of collection + updates (the training loop without logging), after ``warmup`` frames."""
-    torch.manual_seed(0)
-    learner = make_learner(cfg, build_env(cfg.env, 0, 1))
-    collector = make_collector(cfg, learner.policy, frames + warmup)
-    seen, start, base = 0, None, 0
-    for data in collector:
-        seen += data.numel()
-        learner.update(data, seen)
-        if start is None and seen >= warmup:
-            start, base = time.perf_counter(), seen
-    collector.shutdown()
-    return (seen - base) / (time.perf_counter() - start)
-
-
 def measure(cfg, frames: int) -> dict[str, float]:
     boards = int(cfg.collector.num_envs)
     env = build_env(cfg.env, 0, boards)
@@ -171,7 +157,7 @@ def measure(cfg, frames: int) -> dict[str, float]:
                                        float(cfg.algo.gamma), float(cfg.algo.lr))}
     env.close()
     floor_us = parts["env"] + parts["policy"] + parts["update"] / float(cfg.algo.train_every)
-    fps = loop_fps(cfg, frames, warmup=max(int(cfg.algo.init_random_frames) + 200, 500))
+    fps = loop_rate(cfg, frames, warmup=max(int(cfg.algo.init_random_frames) + 200, 500))
     return {**parts, "floor_fps": 1e6 / floor_us, "fps": fps, "efficiency": fps * floor_us / 1e6}
 
 
@@ -201,7 +187,7 @@ def main() -> None:
                       f"{r['floor_fps']:>9.0f}{r['fps']:>9.0f}{r['efficiency']:>6.2f}")
                 lines.append(f"loop efficiency {name}: {r['efficiency']:.2f}")
                 if args.compare_one_env and backbone == args.backbones[0]:
-                    one = loop_fps(cfg_of(*over, "collector.num_envs=1"), args.frames, 500)
+                    one = loop_rate(cfg_of(*over, "collector.num_envs=1"), args.frames, 500)
                     lines.append(f"ratio default/one-env dqn {model} {env} frames/s: {r['fps'] / one:.2f} "
                                  f"({r['fps']:.0f} vs {one:.0f})")
     print()

@@ -15,7 +15,8 @@ check_finite: true           # stop at the first NaN/inf in a collected batch, a
 
 collector:                   # algo=ppo sets these two itself: its batch is [algo.num_envs, algo.rollout_len]
   frames_per_batch: 100      # frames collected between rounds of updates (rounded up to a multiple of num_envs)
-  num_envs: 1                # envs stepped together (gym ids: one SyncVectorEnv; pacman: batched)
+  num_envs: ${oc.select:env.num_envs,1}  # envs stepped together: the env's default (maze: 16 boards of one
+                             # BatchedMazeEnv), else 1 (pacman: a batched engine; gym ids: one SyncVectorEnv)
   workers: 1                 # >1: TorchRL MultiSyncCollector over that many processes
 
 logger:

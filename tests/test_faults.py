@@ -21,7 +21,7 @@ from osfd_torchrl.training.metrics import read_metrics
 ROOT = Path(__file__).parents[1]
 TINY = ["env=u_shape", "model=ann", "total_frames=600", "checkpoint.interval=200", "logger.log_interval=100",
         "eval.episodes=2", "logger.progress=false", "checkpoint.replay_buffer=true", "model.hidden_sizes=[32,32]",
-        "algo.init_random_frames=50", "algo.batch_size=16"]
+        "algo.init_random_frames=50", "algo.batch_size=16", "collector.num_envs=1"]  # 100-frame batches
 
 
 def start(run: Path, *args: str, pause: str | None = None) -> subprocess.Popen:

@@ -182,6 +182,7 @@ def _model(r: _Reader) -> str:
 
 def _env(r: _Reader) -> str:
     kind = r.choice("env.kind", ENV_KINDS)
+    r.integer("env.num_envs", 1, optional=True)  # the env's default collector.num_envs (maze, pacman)
     options = r.get("env.options", optional=True)
     if options is not _ABSENT and options is not None and not isinstance(options, DictConfig):
         r.fail("env.options", options, "a mapping of extra env keyword arguments, e.g. {}")
