@@ -1,11 +1,14 @@
 """Environment speed, measured in one run (single process, random actions).
 
 Maze: raw PointMaze physics steps/s (frame_skip 1, Gymnasium-Robotics) beside our decisions/s
-(each decision = ``frame_skip`` physics steps inside MuJoCo + the egocentric observation).
+(each decision = ``frame_skip`` physics steps inside MuJoCo + the egocentric observation), then the
+batched TorchRL env (``BatchedMazeEnv``, ``--maze-boards`` boards) in aggregate decisions/s against
+``MazeEnv``'s, for the engine alone (``_step``) and through TorchRL (``step_and_maybe_reset``).
 Pac-Man: the per-step reference rules (gymnasium env) beside the batched engine, alone and as the
 TorchRL env, aggregate steps/s over ``--batch`` boards. Ends with lines such as
 
     ratio pacman batched-torchrl/reference mediumClassic: 7.1
+    ratio maze batched-torchrl/gym u_shape: 2.0
 
 Usage: python benchmarks/bench_envs.py [--seconds 1.0] [--batch 256]
 """
@@ -17,8 +20,9 @@ import time
 
 import numpy as np
 import torch
+from tensordict import TensorDict
 
-from osfd_torchrl.envs import LAYOUT_NAMES, MAZE_TASKS, MazeEnv, PacmanEnv, PacmanTorchEnv
+from osfd_torchrl.envs import LAYOUT_NAMES, MAZE_TASKS, BatchedMazeEnv, MazeEnv, PacmanEnv, PacmanTorchEnv
 from osfd_torchrl.envs.maze.maps import MAZE_TASKS as MAPS
 from osfd_torchrl.envs.pacman.batched import BatchedPacman
 from osfd_torchrl.envs.pacman.layout import load_layout
@@ -49,6 +53,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=1.0)
     parser.add_argument("--batch", type=int, default=256)
+    parser.add_argument("--maze-boards", type=int, default=16)
     args = parser.parse_args()
     torch.set_num_threads(1)
     from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
@@ -60,6 +65,35 @@ def main() -> None:
         raw_rate = rate(gym_loop(raw), args.seconds)
         ours = rate(gym_loop(MazeEnv(task)), args.seconds)
         print(f"{task:<15}{raw_rate:>25.0f}{ours:>17.0f}{ours * 25:>13.0f}")
+
+    n = args.maze_boards
+    print(f"\nbatched maze ({n} boards of one BatchedMazeEnv; aggregate decisions/s)")
+    print(f"{'task':<15}{'MazeEnv.step/s':>16}{'batched _step/s':>17}{'TorchRL step/s':>16}{'TorchRL/gym':>13}")
+    maze_ratios = {}
+    for task in MAZE_TASKS:
+        gym_rate = rate(gym_loop(MazeEnv(task)), args.seconds)
+        env = BatchedMazeEnv(task, num_envs=n, seed=0)
+        actions = [env.action_spec.rand() for _ in range(64)]
+        k = [0]
+        env.reset()
+
+        def raw_step(env=env, actions=actions, k=k):  # the engine alone: physics, windows, partial resets
+            k[0] += 1
+            out = env._step(TensorDict({"action": actions[k[0] % 64]}, env.batch_size))
+            if out["done"].any():
+                env._reset(TensorDict({"_reset": out["done"]}, env.batch_size))
+
+        raw_rate = rate(raw_step, args.seconds, n)
+        state = {"td": env.reset()}
+
+        def env_step(env=env, state=state, actions=actions, k=k):
+            k[0] += 1
+            state["td"]["action"] = actions[k[0] % 64]
+            state["td"] = env.step_and_maybe_reset(state["td"])[1]
+
+        env_rate = rate(env_step, args.seconds, n)
+        maze_ratios[task] = env_rate / gym_rate
+        print(f"{task:<15}{gym_rate:>16.0f}{raw_rate:>17.0f}{env_rate:>16.0f}{maze_ratios[task]:>12.1f}x")
 
     print(f"\npac-man (random Pac-Man, random ghosts; batched: {args.batch} boards)")
     print(f"{'layout':<17}{'reference/s':>12}{'batched engine/s':>18}{'TorchRL env/s':>15}{'env/ref':>9}")
@@ -89,6 +123,8 @@ def main() -> None:
     print()
     for name, r in ratios.items():
         print(f"ratio pacman batched-torchrl/reference {name}: {r:.1f}")
+    for task, r in maze_ratios.items():
+        print(f"ratio maze batched-torchrl/gym {task}: {r:.1f}")
 
 
 if __name__ == "__main__":
