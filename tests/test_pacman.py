@@ -229,3 +229,28 @@ def test_torchrl_env_partial_reset_keeps_the_other_boards():
     env.reset(td.empty().set("_reset", torch.tensor([[True], [False], [False]])))
     assert env.engine.pacman[0].tolist() == list(env.layout.pacman)
     assert np.array_equal(env.engine.pacman[1:], before[1:])
+
+
+def test_the_native_counters_equal_what_torchrls_transforms_write():
+    """PacmanTorchEnv writes is_init, step_count and episode_reward itself: through a collector-like loop with
+    partial resets they equal InitTracker, StepCounter and RewardSum on the same env."""
+    from torchrl.envs import Compose, InitTracker, RewardSum, StepCounter, TransformedEnv, check_env_specs
+
+    from osfd_torchrl.envs import make_env
+
+    native = make_env("pacman:smallGrid", num_envs=4, seed=3, max_steps=6)
+    assert not list(native.transform)  # no transform per step
+    check_env_specs(native)
+    # the same engine with the transforms on top, the env's own keys renamed away
+    wrapped = TransformedEnv(PacmanTorchEnv("smallGrid", num_envs=4, seed=3, max_steps=6),
+                             Compose(InitTracker(init_key="t_init"), StepCounter(step_count_key="t_steps"),
+                                     RewardSum(in_keys=["reward"], out_keys=["t_reward"])))
+    torch.manual_seed(0)
+    a, b = native.reset(), wrapped.reset()
+    for step in range(40):
+        for key, tkey in (("is_init", "t_init"), ("step_count", "t_steps"), ("episode_reward", "t_reward")):
+            torch.testing.assert_close(a[key], b[tkey].to(a[key].dtype), msg=f"{key} at step {step}")
+        action = native.action_spec.rand()
+        a["action"], b["action"] = action, action.clone()
+        _, a = native.step_and_maybe_reset(a)
+        _, b = wrapped.step_and_maybe_reset(b)

@@ -14,8 +14,8 @@ Names:
   ``num_envs > 1`` gives one gymnasium ``SyncVectorEnv`` (a ``ParallelEnv`` with ``parallel=True``).
 
 Every env gets ``InitTracker`` (the ``is_init`` key the spiking core needs), ``StepCounter`` and
-``RewardSum``, except the batched maze, which writes ``is_init``, ``step_count`` and
-``episode_reward`` itself (no transform per step); float64 observations become float32.
+``RewardSum``, except the batched maze and Pac-Man envs, which write ``is_init``, ``step_count`` and
+``episode_reward`` themselves (no transform per step); float64 observations become float32.
 """
 
 from __future__ import annotations
@@ -107,6 +107,7 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
     native = False  # the base env writes is_init, step_count and episode_reward itself
     if kind == "pacman" and arg:
         base: EnvBase = PacmanTorchEnv(arg, num_envs=num_envs, seed=seed, **options)
+        native = True
     elif kind == "maze" and arg and num_envs > 1 and not parallel:
         if options.get("render_mode") is not None:
             raise ValueError(f"render_mode={options['render_mode']!r}: rendering needs num_envs=1 "

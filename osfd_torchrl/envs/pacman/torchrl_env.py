@@ -1,7 +1,9 @@
 """Pac-Man as a native TorchRL env over the batched engine: ``batch_size=[num_envs]``, partial resets.
 
 Same observations, actions (one-hot over North, South, East, West, Stop), rewards and limits as the
-gymnasium ``PacmanEnv``; ``success`` (a win) is written at every step. This is the fast path the
+gymnasium ``PacmanEnv``; ``success`` (a win) is written at every step, and so are ``is_init``,
+``step_count`` and ``episode_reward`` (what TorchRL's ``InitTracker``, ``StepCounter`` and ``RewardSum``
+would write), so the env needs no transform per step. This is the fast path the
 training code uses; ``PacmanEnv`` on the per-step rules stays as the reference.
 """
 
@@ -35,12 +37,16 @@ class PacmanTorchEnv(EnvBase):
         self.radius, self.noise, self.max_steps = radius, check_noise(noise), int(max_steps)
         self.engine = BatchedPacman(self.layout, int(num_envs), ghost_policy)
         self.steps = np.zeros(int(num_envs), dtype=np.int64)
+        self.returns = np.zeros(int(num_envs), dtype=np.float32)
         B = self.batch_size
         side = None if radius is None else 2 * radius + 1
         shape = (6, self.layout.height, self.layout.width) if radius is None else (6, side, side)
         self.observation_spec = Composite(
             observation=Bounded(0.0, 1.0, (*B, *shape), dtype=torch.float32, device=device),
             success=Categorical(2, (*B, 1), dtype=torch.bool, device=device),
+            is_init=Categorical(2, (*B, 1), dtype=torch.bool, device=device),
+            step_count=Bounded(0, np.iinfo(np.int64).max, (*B, 1), dtype=torch.int64, device=device),
+            episode_reward=Unbounded((*B, 1), dtype=torch.float32, device=device),
             shape=B, device=device,
         )
         self.action_spec = OneHot(5, (*B, 5), device=device)
@@ -74,15 +80,21 @@ class PacmanTorchEnv(EnvBase):
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(-1).cpu().numpy()
         self.engine.reset(mask)
-        if mask is None:
-            self.steps[:] = 0
-        else:
-            self.steps[mask] = 0
+        rows = slice(None) if mask is None else mask
+        self.steps[rows] = 0
+        self.returns[rows] = 0.0
         zeros = np.zeros(self.batch_size[0], dtype=bool)
         term, trunc, done = self._flags(zeros, zeros)
         return TensorDict({"observation": self._observation(), "success": term.clone(),
-                           "done": done, "terminated": term, "truncated": trunc},
+                           "done": done, "terminated": term, "truncated": trunc, **self._counters(True)},
                           self.batch_size, device=self.device)
+
+    def _counters(self, init: bool) -> dict[str, torch.Tensor]:
+        """``is_init``, ``step_count``, ``episode_reward`` of every board (fresh tensors: the collector keeps them)."""
+        dev = self.device
+        return {"is_init": torch.full((*self.batch_size, 1), init, dtype=torch.bool, device=dev),
+                "step_count": torch.from_numpy(self.steps.copy()).to(dev).unsqueeze(-1),
+                "episode_reward": torch.from_numpy(self.returns.copy()).to(dev).unsqueeze(-1)}
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
@@ -93,12 +105,13 @@ class PacmanTorchEnv(EnvBase):
         u = self.rng.random((self.engine.B, self.engine.G))
         playing = ~(self.engine.win | self.engine.lose)
         delta, over = self.engine.step(a, u)
-        self.steps += playing
+        self.steps += playing  # a finished board (not yet reset) counts no more steps
+        self.returns += delta.astype(np.float32)
         truncated = ~over & (self.steps >= self.max_steps)
         term, trunc, done = self._flags(over, truncated)
         return TensorDict({
             "observation": self._observation(),
             "reward": torch.from_numpy(delta.astype(np.float32)).to(self.device).unsqueeze(-1),
             "success": torch.from_numpy(self.engine.win.copy()).to(self.device).unsqueeze(-1),
-            "done": done, "terminated": term, "truncated": trunc,
+            "done": done, "terminated": term, "truncated": trunc, **self._counters(False),
         }, self.batch_size, device=self.device)
