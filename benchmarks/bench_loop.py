@@ -1,7 +1,8 @@
 """Whole-loop efficiency of training: frames/s of ``osfd_torchrl.train``'s loop against the floor its
 parts set, each part measured alone in the same run (one thread, best of rounds).
 
-For a DQN config (as shipped, plus the env / model / backbone chosen here) the floor per frame is
+For the Double-DQN config (``algo=ddqn`` as shipped, the issue's own measurement; plus the env / model /
+backbone chosen here; lines say ``dqn`` as the issue's format does) the floor per frame is
 
     env step alone + bare policy step + bare update / train_every
 

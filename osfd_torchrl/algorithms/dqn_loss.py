@@ -18,14 +18,10 @@ import copy
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.objectives import DQNLoss
+
+# DQNLoss's own action-value selector (private, no public equivalent; tests/test_dqn_loss.py fails if it moves)
 from torchrl.objectives.dqn import _select_action_value
 from torchrl.objectives.utils import distance_loss
-
-
-def _select(action_space: str, action: torch.Tensor, values: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
-    """The value of ``action`` (one-hot or an index) among ``values``, with DQNLoss's own helper (private:
-    no public equivalent; tests/test_dqn_loss.py fails if it moves)."""
-    return _select_action_value(action_space, action, values, keepdim=keepdim)
 
 
 class BoundNetworks:
@@ -73,7 +69,7 @@ class LeanDQNLoss(BoundNetworks, DQNLoss):
         keys = self.tensor_keys
         td = tensordict.clone(False)
         self.value_network(td)  # the online pass, with grad: its parameters are the module's own
-        pred_val_index = _select(self.action_space, tensordict.get(keys.action), td.get(keys.action_value))
+        pred_val_index = _select_action_value(self.action_space, tensordict.get(keys.action), td.get(keys.action_value))
         nxt = td.get("next").clone(False)  # the next state as the online pass left it ("next", state)
         if self.double_dqn:
             with torch.no_grad():
@@ -85,7 +81,7 @@ class LeanDQNLoss(BoundNetworks, DQNLoss):
             self._target_network()(nxt)
         next_pred_val = nxt.get(keys.action_value)
         if self.double_dqn:
-            next_value = _select(self.action_space, next_action, next_pred_val, keepdim=True)
+            next_value = _select_action_value(self.action_space, next_action, next_pred_val, keepdim=True)
         else:  # the target network's greedy value, as its Q-value module wrote it
             next_value = nxt.get(keys.value)
         target_value = self.value_estimator.value_estimate(td, next_value=next_value.detach()).squeeze(-1)

@@ -44,9 +44,6 @@ class _ReadOnlyParam:
     def __set_name__(self, owner, name: str) -> None:
         self.name = name
 
-    def __init__(self, name: str) -> None:
-        self.name = name
-
     def __get__(self, core, owner=None):
         return self if core is None else getattr(core._params, self.name)
 
@@ -167,13 +164,13 @@ class LIFCore(TensorDictModuleBase):
         """The neuron's constants (frozen; build a new core to change them)."""
         return self._params
 
-    threshold = _ReadOnlyParam("threshold")
-    tau = _ReadOnlyParam("tau")
-    adaptive = _ReadOnlyParam("adaptive")
-    tau_min = _ReadOnlyParam("tau_min")
-    tau_max = _ReadOnlyParam("tau_max")
-    beta = _ReadOnlyParam("beta")
-    detach_reset = _ReadOnlyParam("detach_reset")
+    threshold = _ReadOnlyParam()
+    tau = _ReadOnlyParam()
+    adaptive = _ReadOnlyParam()
+    tau_min = _ReadOnlyParam()
+    tau_max = _ReadOnlyParam()
+    beta = _ReadOnlyParam()
+    detach_reset = _ReadOnlyParam()
 
     # ------------------------------------------------------------------ construction helpers
     def _infer_layer_shapes(self) -> list[torch.Size]:

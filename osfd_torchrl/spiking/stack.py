@@ -48,7 +48,7 @@ def fused_stack_step(x, synapses, readout, v, psi, init, groups, time_steps: int
     return out, v_next, current
 
 
-def _pack(n: int, x, w, b, rw, rb, v, psi, init) -> tuple:
+def _pack(x, w, b, rw, rb, v, psi, init) -> tuple:
     """The training step's autograd inputs, flat (autograd.Function takes tensors one by one)."""
     return (x, *w, *b, rw, rb, *v, *psi, init)
 
@@ -94,7 +94,7 @@ class _FusedStackStep(torch.autograd.Function):
         dx, dw, db, drw, drb, dv, dpsi = _backend._EXT.stack_backward(
             grad_out, list(grads[:n]), list(grads[n:2 * n]), x, w, rw, v, psi, init, cur, spikes, stats, groups,
             *params.kernel_args, kind, alpha, need_x, need_b, ctx.has_rb and need_rb, any(need_v), any(need_psi))
-        grads_in = _pack(n, dx, dw, db, drw if rw is not None else None, drb, dv, dpsi, None)
+        grads_in = _pack(dx, dw, db, drw if rw is not None else None, drb, dv, dpsi, None)
         return (None, *grads_in)
 
 
@@ -110,5 +110,5 @@ def fused_stack_train_step(x, synapses, readout, v, psi, init, groups, params: L
     n = len(synapses)
     w, b, rw, rb = _linear_params(synapses, readout)
     psi = psi if params.adaptive else [None] * n
-    res = _FusedStackStep.apply((n, groups, params, kind, alpha), *_pack(n, x, w, b, rw, rb, v, psi, init))
+    res = _FusedStackStep.apply((n, groups, params, kind, alpha), *_pack(x, w, b, rw, rb, v, psi, init))
     return res[0], list(res[1:1 + n]), list(res[1 + n:])
