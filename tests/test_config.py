@@ -51,6 +51,9 @@ def test_the_reproduction_study_configs_validate(study):
 
 BAD = [  # (overrides, the message's start, what it must say is allowed)
     ("total_frames=0", "total_frames=0", "an integer >= 1"),
+    ("env.num_envs=0", "env.num_envs=0", "an integer >= 1"),
+    ("model.backend=gpu", "model.backend=gpu", "one of auto, reference, fused"),
+    ("model.synapse_backend=sparse", "model.synapse_backend=sparse", "one of auto, dense, event"),
     ("total_frames=-5", "total_frames=-5", "an integer >= 1"),
     ("total_frames=1e5", "total_frames=100000.0", "write 100000"),
     ("eval.episodes=-1", "eval.episodes=-1", "an integer >= 1"),
