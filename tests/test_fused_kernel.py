@@ -173,11 +173,11 @@ def test_forward_hooks_on_synapses_still_fire_when_acting(monkeypatch):
 @contextlib.contextmanager
 def _layer_by_layer(core):
     """Run ``core`` layer by layer (nn.Linear, one kernel call per LIF layer) instead of in one call."""
-    object.__setattr__(core, "_linear_stack", False)
+    object.__setattr__(core, "_one_call", False)
     try:
         yield core
     finally:
-        object.__setattr__(core, "_linear_stack", True)
+        object.__setattr__(core, "_one_call", True)
 
 
 
@@ -252,9 +252,10 @@ def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
     psi = [torch.randn(64, 256) if core.adaptive else None for _ in range(2)]
 
     def step(mode):
-        out, v_next, currents = S.fused_stack_step(x, core._linear_tuple, core.readout, v, psi,
+        out, v_next, currents = S.fused_stack_step(x, core._stack_synapses, core.readout, v, psi,
                                                    init if core.state_keys else None, core._groups,
-                                                   core.time_steps, core.params, B.SYNAPSE_MODE[mode])
+                                                   core._geometry, core.time_steps, core.params,
+                                                   B.SYNAPSE_MODE[mode])
         return [out, *v_next, *currents]
 
     with torch.no_grad():
@@ -381,7 +382,7 @@ def test_a_grid_observation_flattened_by_the_first_synapse_takes_the_one_call_pa
 
     torch.manual_seed(18)
     core = make_model(family, (6, 3, 3), 4, hidden_sizes=(32, 16))
-    assert core._linear_stack and core._flatten_input
+    assert core._one_call and core._flatten_input
     td = TensorDict({"observation": torch.randn(5, 1, 6, 3, 3), "is_init": torch.rand(5, 1, 1) < 0.3}, [5, 1])
     for k in core.state_keys:
         td[k] = torch.randn(5, 1, *core._state_shapes[k])
@@ -404,3 +405,102 @@ def test_a_grid_observation_flattened_by_the_first_synapse_takes_the_one_call_pa
     with _layer_by_layer(core), torch.no_grad():
         layered = core(td[:, 0].clone())
     torch.testing.assert_close(acting["action_value"], layered["action_value"], rtol=0, atol=0)
+
+
+# ------------------------------------------------------------------ conv synapses (grid / image backbones)
+CONV_CASES = [("grid", (6, 3, 3), "qann", {}), ("grid", (6, 3, 3), "osfd_fixed", {"tau": 0.7}),
+              ("grid", (6, 3, 3), "osfd", {}), ("grid", (6, 3, 3), "osfd", {"tau_per_channel": True}),
+              ("grid", (6, 3, 3), "snn", {"time_steps": 3}), ("image", (2, 36, 36), "osfd", {})]
+
+
+def _conv_case(backbone, shape, family, opts, batch):
+    from tensordict import TensorDict
+
+    from osfd_torchrl import make_model
+
+    torch.manual_seed(21)
+    core = make_model(family, shape, 4, backbone=backbone, hidden_sizes=(48,), **opts)
+    with torch.no_grad():
+        for name, p in core.named_parameters():
+            if name.endswith("weight"):
+                p.mul_(3.0)
+    td = TensorDict({"observation": (torch.rand(*batch, *shape) < 0.4).float().requires_grad_(),
+                     "is_init": torch.rand(*batch, 1) < 0.3}, batch)
+    for k in core.state_keys:
+        td[k] = torch.randn(*batch, *core._state_shapes[k]).requires_grad_()
+    return core, td
+
+
+@pytest.mark.parametrize("backbone, shape, family, opts", CONV_CASES,
+                         ids=[f"{b}-{f}-{'-'.join(o) or 'default'}" for b, _, f, o in CONV_CASES])
+def test_conv_cores_act_in_one_call_equal_to_the_layer_by_layer_step(backbone, shape, family, opts, monkeypatch):
+    """The paper's grid net (Conv 3x3/32 pad 1 -> Conv 2x2/64 -> FC) and the strided image net act in one
+    C++ call: outputs and next states bit-equal to nn.Conv2d + one kernel call per layer."""
+    core, td = _conv_case(backbone, shape, family, opts, [7])
+    assert core._one_call and not core._flatten_input
+    calls = []
+    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
+    with torch.no_grad():
+        one_call = core(td.clone())
+        assert calls == ["stack_forward"]
+        calls.clear()
+        with _layer_by_layer(core):
+            layered = core(td.clone())
+    assert "stack_forward" not in calls and "lif_forward" in calls
+    for key in [core.out_key, *[("next", k) for k in core.state_keys]]:
+        torch.testing.assert_close(one_call[key], layered[key], rtol=0, atol=0)
+    assert one_call[core.out_key].abs().sum() > 0
+
+
+@pytest.mark.parametrize("backbone, shape, family, opts", [c for c in CONV_CASES if c[2] != "snn"],
+                         ids=[f"{b}-{f}-{'-'.join(o) or 'default'}" for b, _, f, o in CONV_CASES if f != "snn"])
+@pytest.mark.parametrize("layout", ["step", "sequence-T1", "sequence-T3"])
+def test_conv_cores_train_in_one_node_equal_to_the_layer_by_layer_autograd(backbone, shape, family, opts, layout,
+                                                                          monkeypatch):
+    """With autograd a conv core's step is one node (at::conv2d forward, convolution_backward in C++):
+    outputs, next states and the gradients of every weight, bias, input and carried state equal the
+    per-layer autograd path."""
+    from torchrl.modules import set_recurrent_mode
+
+    batch = [5] if layout == "step" else [2, 1] if layout == "sequence-T1" else [2, 3]
+    core, td = _conv_case(backbone, shape, family, opts, batch)
+    inputs = [td["observation"], *[td[k] for k in core.state_keys]]
+
+    def run(one_node: bool):
+        core.zero_grad()
+        with contextlib.nullcontext() if one_node else _layer_by_layer(core), set_recurrent_mode(layout != "step"):
+            out = core(td.clone(False))
+        nexts = [out["next", k] for k in core.state_keys]
+        loss = (out[core.out_key] ** 2).sum() + sum((t * torch.linspace(-1, 1, t.shape[-1])).sum() for t in nexts
+                                                     if t.requires_grad)
+        grads = torch.autograd.grad(loss, [*core.parameters(), *inputs], allow_unused=True)
+        return [out[core.out_key].detach(), *[t.detach() for t in nexts]], grads
+
+    calls = []
+    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
+    fused_out, fused_grads = run(True)
+    assert "stack_forward" in calls and "stack_backward" in calls and "lif_forward" not in calls
+    calls.clear()
+    layered_out, layered_grads = run(False)
+    assert "stack_forward" not in calls and "lif_forward" in calls
+    for a, b in zip(fused_out, layered_out):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    for a, b in zip(fused_grads, layered_grads):
+        if b is None:
+            assert a is None or not a.any()
+        else:
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+
+
+def test_synapses_the_kernel_cannot_run_keep_the_layer_path():
+    """A dilated or grouped conv, a Linear over the last of several dims: per-layer path, same results."""
+    from osfd_torchrl.modules import LIFCore
+
+    dilated = LIFCore([torch.nn.Conv2d(2, 4, 3, dilation=2)], None, (2, 7, 7))
+    grouped = LIFCore([torch.nn.Conv2d(2, 4, 3, groups=2)], None, (2, 7, 7))
+    last_dim = LIFCore([torch.nn.Linear(5, 3)], None, (4, 5))
+    conv_readout = LIFCore([torch.nn.Conv2d(2, 4, 3)], torch.nn.Linear(5, 2), (2, 7, 7))
+    plain = LIFCore([torch.nn.Conv2d(2, 4, 3, stride=2, padding=1), torch.nn.Sequential(torch.nn.Flatten(1),
+                    torch.nn.Linear(64, 8))], torch.nn.Linear(8, 2), (2, 7, 7))
+    assert [c._one_call for c in (dilated, grouped, last_dim, conv_readout, plain)] == [False, False, False, False,
+                                                                                           True]

@@ -30,7 +30,7 @@ from ..spiking import backend as _backend
 from ..spiking import get_surrogate
 from ..spiking.layer import fused_layer_step, reference_layer_step
 from ..spiking.lif import LIFParameters
-from ..spiking.stack import fused_stack_step, fused_stack_train_step
+from ..spiking.stack import fused_stack_step, fused_stack_train_step, synapse_geometry
 from ..spiking.surrogate import SpikeFn
 from .checks import bad_state_shape_error, check_input_shape, missing_state_error
 from .td_access import IS_INIT
@@ -138,15 +138,19 @@ class LIFCore(TensorDictModuleBase):
         # plain-tuple view of the submodules: nn.Module attribute lookup costs ~0.4 us a time, which
         # adds up on the batch-1 acting path (parameters still live in self.synapses / self.readout)
         object.__setattr__(self, "_synapse_tuple", tuple(self.synapses))
-        # linear synapses and read-out (the first may flatten a grid observation first): a step can run
-        # as one C++ call on the Linear modules themselves
-        linears = [_as_linear(m, first=i == 0) for i, m in enumerate(self.synapses)]
-        self._linear_stack = all(m is not None for m in linears) and (readout is None or type(readout) is nn.Linear)
-        object.__setattr__(self, "_linear_tuple", tuple(linears) if self._linear_stack else ())
-        self._flatten_input = self._linear_stack and linears[0] is not self.synapses[0]
+        # Linear / Conv2d synapses (a Linear may flatten its input first) and a Linear read-out: a step
+        # can run as one C++ call on the modules themselves
+        in_shapes = [self.input_shape, *self.layer_shapes[:-1]]
+        kernel_synapses = [_kernel_synapse(m, len(shape)) for m, shape in zip(self.synapses, in_shapes)]
+        self._one_call = all(m is not None for m in kernel_synapses) and (
+            readout is None or (type(readout) is nn.Linear and len(self.layer_shapes[-1]) == 1))
+        object.__setattr__(self, "_stack_synapses", tuple(kernel_synapses) if self._one_call else ())
+        self._geometry = synapse_geometry(kernel_synapses) if self._one_call else ()
+        self._flatten_input = self._one_call and kernel_synapses[0] is not self.synapses[0]
         hooked = [*self.synapses, *([readout] if readout is not None else [])]
-        if self._flatten_input:  # a hook on the Flatten or on the Linear inside must see every call too
-            hooked += list(self.synapses[0])
+        for m in self.synapses:  # a hook on the Flatten or on the Linear inside must see every call too
+            if type(m) is nn.Sequential:
+                hooked += list(m)
         object.__setattr__(self, "_hooked", tuple(hooked))
         n = len(self.synapses)
         self.membrane_keys = [f"{state_prefix}_v{i}" for i in range(n)] if self.carry else []
@@ -218,14 +222,14 @@ class LIFCore(TensorDictModuleBase):
         if not fused and self.backend == "fused":
             raise RuntimeError(f"{type(self).__name__}(backend='fused') cannot run this call: "
                                f"{_backend.why_not_fused(x)} (use backend='auto' or 'reference')")
-        if fused and self._linear_stack and not self._has_hooks():
+        if fused and self._one_call and not self._has_hooks():
             flat = x.flatten(1) if self._flatten_input else x
             if not torch.is_grad_enabled():
-                return fused_stack_step(flat, self._linear_tuple, self.readout, v, psi, init, self._groups,
-                                        self.time_steps, self._params, self._synapse_mode())
+                return fused_stack_step(flat, self._stack_synapses, self.readout, v, psi, init, self._groups,
+                                        self._geometry, self.time_steps, self._params, self._synapse_mode())
             if self.time_steps == 1:  # one autograd node instead of one per synapse and layer
-                return fused_stack_train_step(flat, self._linear_tuple, self.readout, v, psi, init, self._groups,
-                                              self._params, self._kind, self.surrogate.alpha)
+                return fused_stack_train_step(flat, self._stack_synapses, self.readout, v, psi, init, self._groups,
+                                              self._geometry, self._params, self._kind, self.surrogate.alpha)
         params, synapses, adaptive = self._params, self._synapse_tuple, self._params.adaptive
         c_in = synapses[0](x)  # direct encoding: the same input current at every time step
         acc = None
@@ -420,16 +424,22 @@ class LIFCore(TensorDictModuleBase):
         reason = _backend.unavailable_reason()
         if reason is not None:
             return f"'auto' (reference: the kernel is {reason})"
-        path = "one-call stack" if self._linear_stack else "fused layer steps"
+        path = "one-call stack" if self._one_call else "fused layer steps"
         return f"'auto' (fused kernel, {path}, for float32 CPU input)"
 
 
-def _as_linear(m: nn.Module, first: bool) -> nn.Linear | None:
-    """The ``nn.Linear`` a synapse is (or, for the first, ``Sequential(Flatten(1), Linear)`` on a grid
-    observation, the Linear after the flatten), or None where the one-call step cannot run it."""
+def _kernel_synapse(m: nn.Module, in_dims: int) -> nn.Module | None:
+    """The ``nn.Linear`` or ``nn.Conv2d`` the one-call step runs for a synapse whose per-sample input
+    has ``in_dims`` dims (for ``Sequential(Flatten(1), Linear)``, the Linear: the kernel flattens its
+    input), or None where it cannot run it (another module, a Linear over the last of several dims, a
+    conv with dilation, groups or another padding mode)."""
     if type(m) is nn.Linear:
-        return m
-    if first and type(m) is nn.Sequential and len(m) == 2 and type(m[1]) is nn.Linear:
+        return m if in_dims == 1 else None
+    if type(m) is nn.Conv2d:
+        plain = (m.groups == 1 and m.dilation == (1, 1) and m.padding_mode == "zeros"
+                 and not isinstance(m.padding, str))
+        return m if plain else None
+    if type(m) is nn.Sequential and len(m) == 2 and type(m[1]) is nn.Linear:
         f = m[0]
         if type(f) is nn.Flatten and f.start_dim == 1 and f.end_dim == -1:
             return m[1]
