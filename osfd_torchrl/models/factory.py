@@ -10,7 +10,7 @@ qann           no     1           --         activation-quantized ANN (fig. 1c)
 snn            no     T (4)       fixed 0.5  DSQN / SNN-DDQN / SNN-PPO
 osfd_fixed     yes    1           fixed tau  OSFD w/o REPC (tau 0.1 / 0.5 / 0.9)
 osfd           yes    1           adaptive   OSFD-DQN / DDQN / PPO / SARSA
-drqn           LSTM   --          --         DRQN / DDRQN (TorchRL LSTMModule)
+drqn           LSTM   --          --         DRQN / DDRQN (LSTMModule's contract, LeanLSTMModule)
 =============  =====  ==========  =========  ==================================================
 """
 
@@ -25,12 +25,12 @@ import torch
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from tensordict.utils import NestedKey
 from torch import nn
-from torchrl.modules import LSTMModule
 
 from ..modules import IS_INIT, LIFCore
 from ..spiking.lif import LIFParameters
 from .backbones import hidden_width, make_synapses
 from .feedforward import FeedForward, relu_stack
+from .recurrent import LeanLSTMModule
 
 FAMILIES = ("ann", "qann", "snn", "osfd_fixed", "osfd", "drqn")
 
@@ -123,14 +123,18 @@ def make_model(
 
 
 def _make_drqn(synapses, readout, obs_shape, in_key, out_key, prefix) -> TensorDictSequential:
-    """DRQN: the backbone with its last FC layer replaced by an LSTM of the same width."""
+    """DRQN: the backbone with its last FC layer replaced by an LSTM of the same width.
+
+    The LSTM is ``LeanLSTMModule``: ``torchrl.modules.LSTMModule``'s keys, state layout, resets, primer
+    and state-dict names (``1.lstm.*``), its results to float rounding, without oneDNN's per-call cost.
+    """
     encoder = relu_stack(synapses[:-1])
     with torch.no_grad():
         enc_shape = encoder(torch.zeros(1, *obs_shape)).shape[1:]
     encoder.append(nn.Flatten(1))
     embed, feat = f"{prefix}_embed", f"{prefix}_features"
     h, c = f"{prefix}_h", f"{prefix}_c"
-    lstm = LSTMModule(
+    lstm = LeanLSTMModule(
         input_size=math.prod(enc_shape),
         hidden_size=hidden_width(synapses[-1]),
         in_keys=[embed, h, c, IS_INIT],
