@@ -30,6 +30,7 @@ checkpoint:
 eval:
   episodes: 20               # final deterministic evaluation of the last policy
   max_steps: null            # per-episode cap (null: the env's own limit)
+  video: false               # true: one GIF per evaluation episode in <run>/videos/ (maze, pacman, dmlab)
 
 resume: null                 # true: continue the run in hydra.run.dir; or a run directory (its config.yaml is the config)
 

@@ -1,6 +1,7 @@
 """Build the report: ``python -m osfd_torchrl.report RUN_OR_SWEEP_DIR [--out DIR]``.
 
-Writes ``report.md`` and PNG figures into ``DIR`` (default ``<RUN_OR_SWEEP_DIR>/report``). Runs that
+Writes ``report.md``, PNG figures and, where runs have episode videos, one GIF per cell (``videos/``)
+into ``DIR`` (default ``<RUN_OR_SWEEP_DIR>/report``). Runs that
 have not finished (no ``eval.json``: still going, or crashed) are counted and flagged in the tables,
 never averaged in. A run with an unreadable file (a torn or non-numeric metrics line, bad JSON) is left
 out, named with its file and line under "Skipped runs" and on stderr; the report covers the rest. Two
@@ -10,13 +11,15 @@ runs of one cell with the same seed stop the report (they would count as two see
 from __future__ import annotations
 
 import argparse
+import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-from .collect import ReportError, Skipped, scan_runs
+from .collect import ReportError, Run, Skipped, scan_runs
 from .plots import curves, membrane_plot, membrane_training_plot, sweep_plot
-from .tables import energy_table, results_table, tau_ablation_table
+from .tables import energy_table, grouped, results_table, tau_ablation_table
 
 
 def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) -> Path:
@@ -54,6 +57,11 @@ def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) ->
                ("membranes_training.png", "Membrane potentials during training",
                 membrane_training_plot(runs, out / "membranes_training.png"))]
     parts += ["## Figures", ""] + [f"### {title}\n\n![{title}]({name})\n" for name, title, made in figures if made]
+    episodes = episode_table(runs, out)
+    if episodes:
+        parts += ["## Episodes", "", "One evaluation episode of the final policy per cell (its first seed with a "
+                  "video: `eval.video=true` in training, or `python -m osfd_torchrl.evaluate RUN --video`).", "",
+                  episodes, ""]
     parts += ["## Re-running a cell", "", "Every run directory holds its resolved `config.yaml`; `run.json` "
               "records the package commit and the command that re-runs it alone:", ""]
     for r in runs:
@@ -67,6 +75,34 @@ def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) ->
     path = out / "report.md"
     path.write_text("\n".join(parts) + "\n")
     return path
+
+
+def run_gif(run_dir: Path) -> Path | None:
+    """The run's first episode GIF: from its final evaluation (``videos/``), else from ``evaluate/``."""
+    for pattern in ("videos/episode_*.gif", "evaluate/*/episode_*.gif"):
+        found = sorted(Path(run_dir).glob(pattern))
+        if found:
+            return found[0]
+    return None
+
+
+def episode_table(runs: list[Run], out: Path) -> str | None:
+    """A table with one GIF per cell (env, method), copied into ``out/videos/``; None where no run has one."""
+    rows = []
+    for (env, method), group in grouped(runs).items():
+        for r in sorted(group, key=lambda r: r.seed):
+            gif = run_gif(r.path)
+            if gif is None:
+                continue
+            name = re.sub(r"[^\w.=+-]+", "_", f"{env}__{method}") + ".gif"
+            (out / "videos").mkdir(exist_ok=True)
+            shutil.copyfile(gif, out / "videos" / name)
+            source = gif.relative_to(r.path)
+            rows.append(f"| {env} | {method} | seed {r.seed}, `{source}` | ![{env} / {method}](videos/{name}) |")
+            break
+    if not rows:
+        return None
+    return "\n".join(["| env | method | episode | video |", "|---|---|---|---|", *rows])
 
 
 def _git_commit() -> str | None:

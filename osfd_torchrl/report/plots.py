@@ -39,17 +39,39 @@ def _grid(plt, n: int, width: float, height: float, cols: int = 4):
     return fig, flat[:n]
 
 
+ABLATION_FAMILIES = ("osfd_fixed", "qann")  # OSFD with a part taken away: the fixed leak, no carried membrane
+MAX_CURVES = 4  # a panel with more curves than this is split into methods and ablations
+
+
+def _family(group: list[Run]) -> str:
+    return str(group[0].config["model"]["family"])
+
+
+def curve_panels(methods: dict[str, list[Run]], env: str) -> list[tuple[str, dict[str, list[Run]], set[str]]]:
+    """``(title, curves, references)`` panels for one env: one panel, or, with more than ``MAX_CURVES``
+    curves and both kinds present, the methods and the ablations (``ABLATION_FAMILIES``) apart, the
+    ablations drawn against the full OSFD curves (``references``, dashed)."""
+    ablations = {m: g for m, g in methods.items() if _family(g) in ABLATION_FAMILIES}
+    mains = {m: g for m, g in methods.items() if m not in ablations}
+    if len(methods) <= MAX_CURVES or not ablations or not mains:
+        return [(env, methods, set())]
+    refs = {m: g for m, g in mains.items() if _family(g) == "osfd"}
+    return [(f"{env}: methods", mains, set()), (f"{env}: ablations", {**ablations, **refs}, set(refs))]
+
+
 def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
-    """One panel per env; per method the mean over seeds of ``column`` against frames, std shaded."""
+    """One panel per env (two where it holds more than four curves: methods, ablations); per method the
+    mean over seeds of ``column`` against frames, std shaded, each curve named in the legend."""
     by_env: dict[str, dict[str, list[Run]]] = defaultdict(dict)
     for (env, method), group in grouped(runs).items():
         if any(any(column in row for row in r.metrics) for r in group):
             by_env[env][method] = group
     if not by_env:
         return False
+    panels = [panel for env, methods in sorted(by_env.items()) for panel in curve_panels(methods, env)]
     plt = _plt()
-    fig, axes = _grid(plt, len(by_env), 5, 3.5)
-    for ax, (env, methods) in zip(axes, sorted(by_env.items())):
+    fig, axes = _grid(plt, len(panels), 5, 3.5)
+    for ax, (title, methods, refs) in zip(axes, panels):
         for method, group in sorted(methods.items()):
             series = [[(row["frames"], row[column]) for row in r.metrics if column in row] for r in group]
             series = [s for s in series if s]
@@ -57,9 +79,12 @@ def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
             ys = np.array([np.interp(grid, *zip(*s)) for s in series])
             mean, std = ys.mean(0), ys.std(0)
             marker = "o" if len(grid) < 4 else None  # a run with one or two logged points still shows
-            ax.plot(grid, mean, marker=marker, label=f"{method} (n={len(series)})")
-            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
-        ax.set_title(env)
+            style = {"color": "black", "ls": "--"} if method in refs else {}
+            label = f"{method} (n={len(series)})" + (", reference" if method in refs else "")
+            line, = ax.plot(grid, mean, marker=marker, label=label, **style)
+            ax.fill_between(grid, mean - std, mean + std, alpha=0.2 if method not in refs else 0.08,
+                            color=line.get_color())
+        ax.set_title(title)
         ax.set_xlabel("frames")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=7)

@@ -1,14 +1,29 @@
-"""Deterministic evaluation of a policy over whole episodes."""
+"""Deterministic evaluation of a policy over whole episodes (docs/design.md §5).
+
+``evaluate`` runs the episodes; ``metered_evaluation`` runs them under an ``EnergyMeter`` and adds the
+energy they cost, as the training's final evaluation does. Both are what ``python -m
+osfd_torchrl.evaluate`` runs on a loaded policy; given an ``EpisodeRecorder`` (``report/video.py``) they
+also write one video per episode.
+"""
 
 from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
 
 import torch
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.modules.utils import get_primers_from_module
 
+EVAL_SEED_OFFSET = 10_000  # the final evaluation's env is seeded with the run's seed + this
 
-def evaluate(env, policy, episodes: int, max_steps: int | None = None) -> dict:
-    """Mean, std and per-episode returns (and success where the env reports it) of ``episodes`` runs."""
+
+def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, recorder=None) -> dict:
+    """Mean, std and per-episode returns (and success where the env reports it) of ``episodes`` runs.
+
+    ``recorder``: an ``EpisodeRecorder`` that records every episode (``result["videos"]`` lists the files).
+    """
     primer = get_primers_from_module(policy, warn=False)
     if primer is not None:
         env.append_transform(primer)
@@ -16,7 +31,10 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None) -> dict:
     returns, successes, lengths = [], [], []
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
-            data = env.rollout(cap, policy, break_when_any_done=True)
+            acting = policy if recorder is None else recorder.watch(policy)
+            data = env.rollout(cap, acting, break_when_any_done=True)
+            if recorder is not None:
+                recorder.finish(data)
             returns.append(float(data["next", "reward"].sum()))
             lengths.append(int(data.shape[-1]))
             if ("next", "success") in data.keys(True):
@@ -27,4 +45,42 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None) -> dict:
     if successes:
         out["success_rate"] = sum(successes) / len(successes)
         out["successes"] = successes
+    if recorder is not None:
+        out["videos"] = list(recorder.videos)
     return out
+
+
+def energy_summary(meter, episodes: int) -> dict:
+    """``meter.summary()`` with the energy per episode added (µJ)."""
+    energy = meter.summary()
+    energy["energy_uj_per_episode"] = (energy["energy_pj_per_decision"] * 1e-6 * energy["decisions"]
+                                       / max(episodes, 1))
+    return energy
+
+
+def metered_evaluation(env, policy, episodes: int, max_steps: int | None = None, *, recorder=None,
+                       networks: torch.nn.Module | None = None) -> tuple[dict, dict]:
+    """``evaluate`` under an ``EnergyMeter`` on ``networks`` (default ``policy``; a ``LoadedPolicy``'s
+    ``.policy`` names the layers as the training's evaluation does): (result with ``"energy"``, the
+    sampled membranes per layer)."""
+    from ..energy import EnergyMeter
+
+    with EnergyMeter(policy if networks is None else networks) as meter:
+        result = evaluate(env, policy, episodes, max_steps, recorder=recorder)
+    result["energy"] = energy_summary(meter, result["episodes"])
+    return result, meter.membranes()
+
+
+def video_recorder(cfg, env, policy, run_dir: Path):
+    """``eval.video=true``: an ``EpisodeRecorder`` writing ``<run_dir>/videos/episode_<i>.gif`` (a context
+    manager; it removes its hooks on exit); otherwise, or for an env without frames (a warning), a
+    ``nullcontext`` whose value is None."""
+    if not cfg.eval.get("video", False):
+        return contextlib.nullcontext()
+    from ..report.video import EpisodeRecorder, VideoUnavailable
+
+    try:
+        return EpisodeRecorder(env, policy, Path(run_dir) / "videos", base=run_dir)
+    except VideoUnavailable as err:
+        print(f"warning: eval.video=true: {err}; no video written", file=sys.stderr)
+        return contextlib.nullcontext()

@@ -139,15 +139,20 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str) -> None:
     pts = [(float(r["frames"]), float(r["return_mean"])) for r in rows if r.get("return_mean")]
     succ = [(float(r["frames"]), float(r["success_rate"])) for r in rows if r.get("success_rate")]
     fig, ax = plt.subplots(figsize=(6, 3.5))
+    lines = []
     if pts:
-        ax.plot(*zip(*pts), label="episode return")
+        lines += ax.plot(*zip(*pts), color="tab:blue", marker="o" if len(pts) < 4 else None,
+                         label="episode return (mean over the log window; left axis)")
     ax.set_xlabel("frames")
-    ax.set_ylabel("return")
-    if succ:
+    ax.set_ylabel("episode return", color="tab:blue")
+    if succ:  # a second scale, so every line says in the legend which axis it reads against
         ax2 = ax.twinx()
-        ax2.plot(*zip(*succ), color="tab:green", alpha=0.6, label="success rate")
-        ax2.set_ylabel("success rate")
+        lines += ax2.plot(*zip(*succ), color="tab:green", alpha=0.7, marker="o" if len(succ) < 4 else None,
+                          label="success rate (right axis)")
+        ax2.set_ylabel("success rate", color="tab:green")
         ax2.set_ylim(-0.05, 1.05)
+    if lines:
+        ax.legend(lines, [ln.get_label() for ln in lines], fontsize=7, loc="best")
     ax.set_title(title)
     fig.tight_layout()
     replace_atomically(Path(png_path), lambda f: fig.savefig(f, format="png", dpi=100))

@@ -116,6 +116,8 @@ def validate_config(cfg: DictConfig) -> None:
     algo = r.choice("algo.name", ALGOS)
     family = _model(r)
     kind = _env(r)
+    if kind == "gym" and r.get("eval.video", optional=True) is True:
+        r.fail("eval.video", True, "false for env.kind=gym (videos cover the maze, pacman and dmlab envs)")
     if algo == "ppo":
         _ppo(r, family, kind)
     else:
@@ -138,6 +140,7 @@ def _run(r: _Reader) -> None:
     r.flag("checkpoint.replay_buffer")
     r.integer("eval.episodes", 1)
     r.integer("eval.max_steps", 1, null=True)  # null: the env's own limit
+    r.flag("eval.video", optional=True)
 
 
 def _model(r: _Reader) -> str:

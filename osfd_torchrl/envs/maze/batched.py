@@ -284,6 +284,20 @@ class BatchedMazeEnv(EnvBase):
         success, truncated, reward = self.boards.step(self._forces(tensordict.get("action")))
         return self._out(success, truncated, False, reward=self._tensor(reward))
 
+    def render(self, board: int = 0, cell: int = 32) -> np.ndarray:
+        """Board ``board`` from above, ``uint8 [H*cell, W*cell, 3]`` (``render.top_down``: no OpenGL)."""
+        from .render import top_down
+
+        n = self.batch_size[0]
+        if isinstance(board, bool) or not isinstance(board, (int, np.integer)) or not 0 <= board < n:
+            raise ValueError(f"board must be an integer in 0..{n - 1}, got {board!r}")
+        b = self.boards
+        visited = b.maps[board, 2] if b.visited else None
+        if visited is not None and b.radius:
+            visited = visited[b.radius: -b.radius, b.radius: -b.radius]
+        walls = b.maps[board, 0][b.radius: -b.radius, b.radius: -b.radius] if b.radius else b.maps[board, 0]
+        return top_down(walls, b.goal_xy[board], b.engine.qpos[board, :2], b.radius, cell=cell, visited=visited)
+
     def _assert_tensordict_shape(self, tensordict: TensorDictBase) -> None:
         if tensordict.batch_size != self.batch_size:
             raise RuntimeError(f"{type(self).__name__}: expected a tensordict with batch_size "

@@ -80,6 +80,8 @@ class MazeEnv(gym.Env):
         max_steps: decisions per episode (a per-task default when None).
         step_penalty: reward of every step that does not reach the goal.
         visited: add a channel of the cells visited this episode.
+        render_mode: ``"rgb_array"`` (the top-down picture of ``render.py``, drawn without OpenGL) or
+            ``"ansi"`` (text).
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
@@ -109,8 +111,8 @@ class MazeEnv(gym.Env):
         self.step_penalty = float(step_penalty)
         self.visited_channel = bool(visited)
         self.render_mode = render_mode
-        self.sim = PointMazeEnv(maze_map=[list(r) for r in maze_map], continuing_task=False, reward_type="sparse",
-                                render_mode="rgb_array" if render_mode == "rgb_array" else None)
+        # render_mode is not PointMaze's: "rgb_array" is our top-down picture (render.py), which needs no GL
+        self.sim = PointMazeEnv(maze_map=[list(r) for r in maze_map], continuing_task=False, reward_type="sparse")
         _forget_model_file(self.sim)
         self.frame_skip = int(frame_skip)
         self.sim.point_env.frame_skip = self.frame_skip  # N physics steps inside MuJoCo per decision
@@ -182,9 +184,20 @@ class MazeEnv(gym.Env):
         self._xy = obs_dict["observation"][:2]
         return self._observe(obs_dict["observation"]), reward, success, truncated, {"success": np.array([success])}
 
+    def ball_xy(self) -> np.ndarray:
+        """The ball's position (x, y) as the simulator holds it now."""
+        return np.array(self.sim.point_env.data.qpos[:2])
+
+    def top_down(self, cell: int = 32) -> np.ndarray:
+        """``uint8 [H*cell, W*cell, 3]``: map, goal zone, observation window and ball (``render.top_down``)."""
+        from .render import top_down
+
+        return top_down(self.walls, self.sim.goal, self.ball_xy(), self.radius, cell=cell,
+                        visited=self._visited if self.visited_channel else None)
+
     def render(self):
-        if self.render_mode == "rgb_array":
-            return self.sim.render()
+        if self.render_mode == "rgb_array":  # top-down, drawn with numpy (no OpenGL context)
+            return self.top_down()
         if self.render_mode == "ansi":
             i, j = self._cell(self._xy)
             rows = []

@@ -1,0 +1,178 @@
+"""Evaluate and watch a trained run: deterministic episodes of its policy, their returns, success, lengths
+and measured energy per decision, and with --video one video per episode.
+
+    python -m osfd_torchrl.evaluate RUN_DIR [--episodes N] [--seed S] [--video] [KEY=VALUE ...]
+
+RUN_DIR is a training run's directory (its config.yaml and checkpoint.pt; nothing in it is executed:
+the weights load with torch.load(weights_only=True)). KEY=VALUE pairs change the env
+(env.max_steps=50, env.task=s_shape, noise=0.2, ...; values read as YAML; the observation's shape must
+stay). By default the episodes are those of the run's own final evaluation (same env seed, count and
+cap), so the returns equal its eval.json.
+
+Writes RUN_DIR/evaluate/<name>.json (name: seed<S>, the overrides, -stochastic) and, with --video,
+RUN_DIR/evaluate/<name>/episode_<i>.gif (or .mp4): one frame per decision with the step, the return
+so far and, for spiking models, each layer's firing rate; maze and Pac-Man from above, dmlab first-
+person. A bad value stops with one line, `error: ...`, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import re
+import sys
+from pathlib import Path
+
+from .errors import ConfigError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, not the usage block
+        message = message.replace("RUN_DIR, KEY=VALUE", "RUN_DIR")  # intermixed parsing names the optional pairs
+        print(f"error: {message} (see python -m osfd_torchrl.evaluate --help)", file=sys.stderr)
+        sys.exit(2)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1 or str(value) != text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer >= 1")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 2**32 - 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer in 0..{2**32 - 1}")
+    return value
+
+
+def _fps(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not 0 < value <= 120:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number in (0, 120]")
+    return value
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m osfd_torchrl.evaluate", description=__doc__,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a training run's directory")
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="env keys to change, e.g. env.max_steps=50")
+    p.add_argument("--episodes", type=_positive_int, default=None, help="episodes (default: the run's eval.episodes)")
+    p.add_argument("--max-steps", type=_positive_int, default=None,
+                   help="decisions per episode at most (default: the run's eval.max_steps, else the env's limit)")
+    p.add_argument("--seed", type=_seed, default=None,
+                   help="the env's seed (default: the run's final-evaluation seed, its seed + 10000)")
+    p.add_argument("--video", action="store_true", help="write one video per episode")
+    p.add_argument("--video-format", choices=("gif", "mp4"), default="gif",
+                   help="gif (default; needs nothing more) or mp4 (needs imageio-ffmpeg)")
+    p.add_argument("--fps", type=_fps, default=10.0, help="video frames (decisions) per second (default 10)")
+    p.add_argument("--stochastic", action="store_true",
+                   help="act as in training (epsilon-greedy at the run's final epsilon / sampled actions) "
+                        "instead of deterministically")
+    p.add_argument("--out", type=Path, default=None, help="output directory (default: RUN_DIR/evaluate)")
+    return p
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key or not re.fullmatch(r"[A-Za-z_][\w.]*", key):
+            raise ConfigError(f"{pair!r}: an env override is KEY=VALUE, e.g. max_steps=50 or env.task=s_shape")
+        out[key] = value
+    return out
+
+
+def result_name(seed: int, overrides: dict[str, str], stochastic: bool = False) -> str:
+    """``seed<S>`` plus the overrides (and ``stochastic``), in a file-name-safe form."""
+    parts = [f"seed{seed}"] + [f"{k.removeprefix('env.')}={v}" for k, v in overrides.items()]
+    parts += ["stochastic"] if stochastic else []
+    return re.sub(r"[^\w.=+-]+", "_", "-".join(parts))[:120]
+
+
+def run(args: argparse.Namespace) -> dict:
+    import torch
+
+    from .training.evaluate import EVAL_SEED_OFFSET, metered_evaluation
+    from .training.load import check_env_fits, load_env, load_policy
+    from .training.run_dir import write_text
+
+    overrides = parse_overrides(args.overrides)
+    policy = load_policy(args.run_dir, deterministic=not args.stochastic)
+    cfg = policy.config
+    seed = int(cfg.seed) + EVAL_SEED_OFFSET if args.seed is None else args.seed
+    env = load_env(args.run_dir, seed=seed, **overrides)
+    check_env_fits(policy, env)
+    episodes = args.episodes or int(cfg.eval.episodes)
+    max_steps = args.max_steps or cfg.eval.get("max_steps", None)
+    out = args.out or args.run_dir / "evaluate"
+    name = result_name(seed, overrides, args.stochastic)
+    torch.set_num_threads(int(cfg.get("threads", 1)))
+    torch.manual_seed(seed)  # only a stochastic policy draws from it
+    recorder = contextlib.nullcontext()
+    if args.video:
+        from .report.video import EpisodeRecorder, VideoUnavailable
+
+        video_dir = out / name
+        try:
+            recorder = EpisodeRecorder(env, policy, video_dir, fmt=args.video_format, fps=args.fps, base=out)
+        except VideoUnavailable as err:
+            print(f"warning: --video: {err}; evaluating without video", file=sys.stderr)
+        else:
+            for old in video_dir.glob("episode_*.*"):  # a previous evaluation's videos of this name
+                old.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    with recorder as rec:
+        result, _ = metered_evaluation(env, policy, episodes, max_steps, recorder=rec, networks=policy.policy)
+    env.close()
+    label = env_label(cfg, overrides)
+    result = {"run_dir": str(args.run_dir), "algo": cfg.algo.name, "model": cfg.model.family, "env": label,
+              "seed": seed, "deterministic": not args.stochastic, "max_steps": max_steps, "overrides": overrides,
+              "frames": policy.frames, **result}
+    path = out / f"{name}.json"
+    write_text(path, json.dumps(result, indent=2))
+    result["path"] = str(path)
+    return result
+
+
+def env_label(cfg, overrides: dict[str, str]) -> str:
+    from .training.load import apply_env_overrides
+
+    return str(apply_env_overrides(cfg, overrides).env.label) if overrides else str(cfg.env.label)
+
+
+def summary(result: dict) -> str:
+    succ = f", success {result['success_rate']:.0%}" if "success_rate" in result else ""
+    lengths = result["lengths"]
+    energy = result["energy"]["energy_pj_per_decision"] * 1e-3
+    videos = f"; {len(result['videos'])} videos" if result.get("videos") else ""
+    return (f"{result['algo']}/{result['model']} on {result['env']} (env seed {result['seed']}): "
+            f"{result['episodes']} episodes, return {result['mean']:.4g} ± {result['std']:.3g}{succ}, "
+            f"length {sum(lengths) / len(lengths):.1f}, {energy:.4g} nJ per decision{videos} -> {result['path']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_intermixed_args(argv)
+    try:
+        result = run(args)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(summary(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
