@@ -6,7 +6,8 @@ evaluation -> files in the run directory:
 ``config.yaml``, ``run.json`` (commit, command, config-group choices), ``metrics.csv``,
 ``checkpoint.pt`` (and ``replay_buffer.<frames>.<token>.pt`` with ``checkpoint.replay_buffer=true``),
 ``eval.json`` (with the energy of the evaluation episodes), ``membranes.pt`` and
-``membranes_training.pt`` (spiking models), ``learning_curve.png``, ``logs/`` (the logger's scalars);
+``membranes_training.pt`` (spiking models), ``learning_curve.png``, ``logs/`` (the logger's scalars),
+``videos/`` (``eval.video=true``: one video per evaluation episode);
 Hydra adds ``.hydra/`` (the composed config, its own config, the overrides) and ``train.log``.
 
 A bad config value stops the run before anything is built: ``error: <key>=<value>: <what is allowed>``,
@@ -41,7 +42,7 @@ from .modules import IS_INIT
 from .modules.diagnostics import find_cores, spiking_stats
 from .training.builders import build_env, build_model, env_factory, resolve_backbone
 from .training.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
-from .training.evaluate import evaluate
+from .training.evaluate import evaluate, video_recorder
 from .training.faults import pause_point
 from .training.metrics import MetricsCSV, plot_learning_curve, truncate_logger_files
 from .training.resume import check_same_config, resumed_config
@@ -84,13 +85,19 @@ def make_learner(cfg: DictConfig, env):
     return make_q_learner(cfg.algo, net, spec, state_keys, family, check_finite=check_finite)
 
 
-def make_collector(cfg: DictConfig, policy, remaining: int):
+def collector_envs(cfg: DictConfig) -> int:
+    """Envs (boards) one collector steps together: ``algo.num_envs`` under PPO, else ``collector.num_envs``."""
+    return int(cfg.algo.num_envs) if cfg.algo.name == "ppo" else int(cfg.collector.num_envs)
+
+
+def make_collector(cfg: DictConfig, policy, remaining: int, env=None):
     """``collector.num_envs`` envs, ``collector.frames_per_batch`` frames a batch (rounded up to a whole
     number of steps of all envs, as the collector would, without its warning); under algo=ppo the batch is
     ``[algo.num_envs, algo.rollout_len]`` (conf/algo/ppo.yaml points the collector's keys at it, and
-    ``validate_config`` refuses a collector value that disagrees)."""
+    ``validate_config`` refuses a collector value that disagrees). ``env``: the env to collect from,
+    built with ``collector_envs(cfg)`` boards (default: built here; ignored with ``collector.workers`` > 1)."""
     ppo = cfg.algo.name == "ppo"
-    num_envs = cfg.algo.num_envs if ppo else int(cfg.collector.num_envs)
+    num_envs = collector_envs(cfg)
     continuous = bool(cfg.algo.get("continuous", False))
     if ppo:
         frames_per_batch = num_envs * cfg.algo.rollout_len
@@ -101,7 +108,7 @@ def make_collector(cfg: DictConfig, policy, remaining: int):
         fns = [env_factory(cfg.env, cfg.seed + 1000 * i, num_envs, continuous) for i in range(workers)]
         return MultiSyncCollector(fns, policy, frames_per_batch=frames_per_batch * workers, total_frames=remaining,
                                   auto_register_policy_transforms=True)
-    env = build_env(cfg.env, cfg.seed, num_envs, continuous)
+    env = build_env(cfg.env, cfg.seed, num_envs, continuous) if env is None else env
     return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=remaining,
                      auto_register_policy_transforms=True)
 
@@ -184,9 +191,10 @@ def metrics_row(counters: dict, updates: int, window: dict[str, list], data) -> 
 def final_evaluation(cfg: DictConfig, learner, counters: dict, run_dir: Path) -> dict:
     """Deterministic episodes of the final policy on a fresh env, with the energy they cost."""
     eval_env = build_env(cfg.env, cfg.seed + 10_000, 1, bool(cfg.algo.get("continuous", False)))
-    with EnergyMeter(learner.eval_policy) as meter:  # real synaptic operations of the evaluation episodes
+    with EnergyMeter(learner.eval_policy) as meter, \
+            video_recorder(cfg, eval_env, learner.eval_policy, run_dir) as recorder:  # eval.video: videos/
         pause_point("evaluation", counters["frames"])
-        result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps)
+        result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps, recorder=recorder)
     result["energy"] = meter.summary()
     result["energy"]["energy_uj_per_episode"] = (result["energy"]["energy_pj_per_decision"] * 1e-6
                                                  * result["energy"]["decisions"] / max(result["episodes"], 1))
@@ -212,8 +220,11 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
 
-    probe = build_env(cfg.env, cfg.seed, 1, bool(cfg.algo.get("continuous", False)))
-    learner = make_learner(cfg, probe)
+    # the collector's env gives the learner its specs (one env built, not a probe and then the batch)
+    workers = int(cfg.collector.workers)
+    env = build_env(cfg.env, cfg.seed, 1 if workers > 1 else collector_envs(cfg), bool(cfg.algo.get("continuous",
+                                                                                                     False)))
+    learner = make_learner(cfg, env)
     counters = restore_or_start(cfg, run_dir, learner, saved)
     cores = find_cores(learner.policy)
     prefixes = ["actor_", "critic_"] if cfg.algo.name == "ppo" else [""]
@@ -233,7 +244,8 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     logger = make_logger(cfg, run_dir)
 
     total = int(cfg.total_frames)
-    collector = make_collector(cfg, learner.policy, max(total - counters["frames"], 1))
+    collector = make_collector(cfg, learner.policy, max(total - counters["frames"], 1),
+                               env=None if workers > 1 else env)
     from tqdm import tqdm
 
     bar = tqdm(total=total, initial=counters["frames"], disable=not cfg.logger.progress, unit="frame",

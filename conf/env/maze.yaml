@@ -7,5 +7,6 @@ frame_skip: 25               # physics steps per decision
 n_actions: 4                 # 4 or 8 compass moves
 max_steps: null              # decisions per episode (null: the task's default)
 visited: false
+backbone: grid               # what model.backbone=auto resolves to: the paper's DQN grid net (table 6)
 num_envs: 16                 # DQN/DDQN/SARSA collect from 16 boards of one BatchedMazeEnv (collector.num_envs)
 options: {}

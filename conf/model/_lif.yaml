@@ -1,7 +1,7 @@
 # Defaults shared by the spiking families (qann, snn, osfd_fixed, osfd): each extends this file
 # (defaults: [_lif, _self_]) and sets its family and its own keys, as algo/ddqn.yaml extends dqn.
 family: ???                   # set by the family's file (model=_lif alone is not a model)
-backbone: auto                # auto: the env's choice (image for dmlab, mlp otherwise) | mlp | grid | image
+backbone: auto                # auto: the env's choice (grid on maze/Pac-Man, image on dmlab, else mlp) | mlp | grid | image
 hidden_sizes: [512, 512]
 threshold: 1.0                # firing threshold theta (> 0)
 surrogate: atan               # atan | sigmoid: the spike's surrogate gradient

@@ -3,6 +3,8 @@
 defaults:
   - _budget
 total_frames: 8192             # 16 batches of 8 envs x 64 steps
+model:
+  backbone: mlp                # the first edition's network (before the paper's grid net was the default)
 hydra:
   sweeper:
     params:
