@@ -15,6 +15,10 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || ! command -v sudo >/dev/null || echo sudo
 VENV ?= .venv
 PYTHON ?= $(VENV)/bin/python
 TORCH_PIN ?= torch==2.13.0
+# NIR export's second reader (tests/test_export.py): Norse requires torchvision, whose wheels pin a torch of their
+# own (a CUDA build), so it goes in without its dependencies; what it needs at run time (numpy, nir, nirtorch)
+# comes with the nir extra. The first reader, snnTorch, is in the extra itself.
+NORSE_PIN ?= norse==1.1.0
 STAMP := .installed$(subst /,_,$(PYTHON))
 
 .PHONY: install gl train test test-reference test-all lint bench reproduce clean
@@ -24,7 +28,8 @@ $(VENV)/bin/python:
 
 $(STAMP): pyproject.toml | $(PYTHON)
 	$(PYTHON) -c "import torch" 2>/dev/null || $(PYTHON) -m pip install --quiet "$(TORCH_PIN)"
-	$(PYTHON) -m pip install --quiet -e ".[dev]"
+	$(PYTHON) -m pip install --quiet -e ".[dev,nir]"
+	$(PYTHON) -m pip install --quiet --no-deps "$(NORSE_PIN)"
 	touch $@
 
 gl:
