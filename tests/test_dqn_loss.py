@@ -37,7 +37,7 @@ def test_lean_dqn_loss_equals_torchrls_dqn_loss(model, algo, replay):
     kwargs = dict(action_space=learner.explore.spec, delay_value=True, double_dqn=bool(cfg.algo.double),
                   loss_function=cfg.algo.loss)
     lean, torchrl = LeanDQNLoss(qnet, **kwargs), DQNLoss(qnet, **kwargs)
-    assert lean._online_is_module
+    assert lean._online_is_module and lean._q_head  # the network runs without its Q-value module
     for loss in (lean, torchrl):
         loss.make_value_estimator(gamma=cfg.algo.gamma)
     with torch.no_grad():  # online weights moved since collection (so recomputed next states differ from the
@@ -60,6 +60,26 @@ def test_lean_dqn_loss_equals_torchrls_dqn_loss(model, algo, replay):
     torch.testing.assert_close(e1, e2, rtol=1e-6, atol=1e-7)
     for a, b in zip(g1, g2):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("algo", ["dqn", "ddqn"])
+def test_lean_dqn_loss_takes_tied_greedy_actions_as_the_q_value_module_does(algo):
+    """All action values equal (read-out weights zero): QValueModule's one-hot marks every tied action
+    (and its chosen value sums them); the loss without the module computes the same target."""
+    learner, cfg = _learner_and_sample("ann", algo, "single")
+    kwargs = dict(action_space=learner.explore.spec, delay_value=True, double_dqn=algo == "ddqn")
+    lean, torchrl = LeanDQNLoss(learner.qnet, **kwargs), DQNLoss(learner.qnet, **kwargs)
+    for loss in (lean, torchrl):
+        loss.make_value_estimator(gamma=0.9)
+        with torch.no_grad():
+            for name, t in loss.target_value_network_params.items(True, True):
+                if "weight" in name:
+                    t.zero_()  # every layer: the read-out sees zeros, Q = its bias for every sample
+                elif "bias" in name:
+                    t.fill_(0.5)
+    sample = learner._sample()
+    values = [loss(sample.clone())["loss"] for loss in (lean, torchrl)]
+    torch.testing.assert_close(values[0], values[1], rtol=1e-6, atol=1e-7)
 
 
 def test_lean_dqn_loss_falls_back_when_the_network_does_not_hold_its_parameters(monkeypatch):

@@ -8,7 +8,10 @@ functional conversion keeps the module's ``Parameter`` objects), and it rebuilds
 large share of what the loss adds to its arithmetic. ``LeanDQNLoss`` runs the online passes on the
 module as it is (checked at construction: the module holds exactly ``value_network_params``), runs
 the target pass on a copy of the network bound to the target parameters once (no swap per call),
-without autograd, and runs the next-state passes on the copied ``"next"`` entry.
+without autograd, and runs the next-state passes on the copied ``"next"`` entry. Where the value
+network is ``TensorDictSequential(net, QValueModule)`` on one-hot actions (the project's Q-network),
+the loss runs ``net`` alone and takes the greedy action and its value the way ``QValueModule`` does
+(the Q-value module's TensorDict work costs more than its arithmetic on a 32-sample minibatch).
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import copy
 
 import torch
 from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torchrl.modules import QValueModule
 from torchrl.objectives import DQNLoss
 
 # DQNLoss's own action-value selector (private, no public equivalent; tests/test_dqn_loss.py fails if it moves)
@@ -62,27 +67,40 @@ class LeanDQNLoss(BoundNetworks, DQNLoss):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._init_bound_networks()
+        vn = self.value_network
+        head = vn.module[-1] if isinstance(vn, TensorDictSequential) and len(vn.module) == 2 else None
+        # the network before a plain Q-value module (one-hot actions, no mask) runs alone: its greedy
+        # action and value are taken here as QValueModule takes them
+        self._q_head = (type(head) is QValueModule and head.action_space == "one_hot" and self.action_space == "one_hot"
+                        and head.action_mask_key is None and head.action_value_key == self.tensor_keys.action_value)
+
+    def _q_values(self, network, td: TensorDictBase) -> torch.Tensor:
+        """``network``'s action values on ``td`` (written there too); only the network before the Q-value
+        module runs where ``_q_head`` (its ("next", state) writes included)."""
+        (network.module[0] if self._q_head else network)(td)
+        return td.get(self.tensor_keys.action_value)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         if not self._online_is_module:
             return super().forward(tensordict)
         keys = self.tensor_keys
         td = tensordict.clone(False)
-        self.value_network(td)  # the online pass, with grad: its parameters are the module's own
-        pred_val_index = _select_action_value(self.action_space, tensordict.get(keys.action), td.get(keys.action_value))
+        q = self._q_values(self.value_network, td)  # the online pass, with grad: the module's own parameters
+        pred_val_index = _select_action_value(self.action_space, tensordict.get(keys.action), q)
         nxt = td.get("next").clone(False)  # the next state as the online pass left it ("next", state)
         if self.double_dqn:
-            with torch.no_grad():
-                self.value_network(nxt)  # online network picks the next action
-            next_action = nxt.get(keys.action)
+            with torch.no_grad():  # the online network picks the next action
+                q_next = self._q_values(self.value_network, nxt)
+                next_action = _greedy(q_next) if self._q_head else nxt.get(keys.action)
         # no gradient reaches the target network's values (constants of the loss): without autograd the
         # pass is the plain acting step, not a training step that keeps its backward's tensors
         with torch.no_grad():
-            self._target_network()(nxt)
-        next_pred_val = nxt.get(keys.action_value)
+            next_pred_val = self._q_values(self._target_network(), nxt)
         if self.double_dqn:
             next_value = _select_action_value(self.action_space, next_action, next_pred_val, keepdim=True)
-        else:  # the target network's greedy value, as its Q-value module wrote it
+        elif self._q_head:  # the target network's greedy value, as its Q-value module computes it
+            next_value = (_greedy(next_pred_val) * next_pred_val).sum(-1, True)
+        else:
             next_value = nxt.get(keys.value)
         target_value = self.value_estimator.value_estimate(td, next_value=next_value.detach()).squeeze(-1)
         with torch.no_grad():
@@ -92,3 +110,8 @@ class LeanDQNLoss(BoundNetworks, DQNLoss):
         loss = self._reduce_loss(loss, tensordict=tensordict, weights=self._maybe_get_priority_weight(tensordict))
         return TensorDict(loss=loss)
 
+
+
+def _greedy(q: torch.Tensor) -> torch.Tensor:
+    """``QValueModule``'s one-hot greedy action: 1 wherever ``q`` is maximal (every tied action)."""
+    return (q == q.max(dim=-1, keepdim=True)[0]).to(torch.long)
