@@ -1,0 +1,65 @@
+"""``QValueEGreedyModule``: TorchRL's ``QValueModule`` followed by its ``EGreedyModule``, as one module.
+
+The collection policy of a Q-learner is ``TensorDictSequential(TensorDictSequential(net, QValueModule),
+EGreedyModule)``. On one board the two modules and the nested sequence cost more than a small network
+itself (~75 µs a decision here, measured: a TensorDict ``get``/``set`` round, a key check and a
+dispatch per module). This module is an ``EGreedyModule`` (same arguments, buffers, ``step`` and
+state dict, so checkpoints and epsilon schedules carry over) whose forward first takes the greedy
+action the way ``QValueModule`` does (one-hot of every maximal action value, and the chosen value as
+their sum), then explores with the same random draws in the same order as ``EGreedyModule``: the
+policy ``TensorDictSequential(net, QValueEGreedyModule(...))`` writes the same ``action``,
+``action_value`` and ``chosen_action_value`` as the nested pair, bit for bit (tests/test_exploration.py).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey, expand_as_right
+from torchrl.data import OneHot
+from torchrl.envs.utils import ExplorationType, exploration_type
+from torchrl.modules import EGreedyModule
+
+
+class QValueEGreedyModule(EGreedyModule):
+    """Greedy one-hot action from ``action_value``, then epsilon-greedy exploration (one-hot actions).
+
+    Args: those of ``EGreedyModule`` (``spec`` must be a ``OneHot`` spec), plus the keys of
+    ``QValueModule``: ``action_value_key`` (read, ``[*B, n_actions]``) and ``chosen_action_value_key``
+    (written, ``[*B, 1]``). Writes ``action`` (``[*B, n_actions]``, long).
+    """
+
+    def __init__(self, spec: OneHot, eps_init: float = 1.0, eps_end: float = 0.1,
+                 annealing_num_steps: int = 1000, *, action_key: NestedKey = "action",
+                 action_value_key: NestedKey = "action_value",
+                 chosen_action_value_key: NestedKey = "chosen_action_value") -> None:
+        if not isinstance(spec, OneHot):
+            raise TypeError(f"QValueEGreedyModule takes one-hot actions (a OneHot spec), got {type(spec).__name__}; "
+                            "use QValueModule + EGreedyModule for other action spaces")
+        super().__init__(spec, eps_init=eps_init, eps_end=eps_end, annealing_num_steps=annealing_num_steps,
+                         action_key=action_key)
+        self.action_value_key, self.chosen_action_value_key = action_value_key, chosen_action_value_key
+        self.in_keys = [action_value_key]
+        self.out_keys = [action_key, chosen_action_value_key]
+        self._action_spec = self.spec[action_key]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        values = tensordict.get(self.action_value_key, None)
+        if values is None:
+            raise KeyError(f"{type(self).__name__}: action value key {self.action_value_key!r} not found in "
+                           f"{list(tensordict.keys(True))}")
+        spec = self._action_spec
+        if values.shape[-1:] != spec.shape[-1:]:
+            raise ValueError(f"{type(self).__name__}: {self.action_value_key!r} has {values.shape[-1]} action values, "
+                             f"the action spec {spec.shape[-1]} actions")
+        action = (values == values.max(dim=-1, keepdim=True)[0]).to(torch.long)  # QValueModule._one_hot
+        chosen = (action * values).sum(-1, True)  # QValueModule._default_action_value
+        if exploration_type() in (ExplorationType.RANDOM, None):
+            # EGreedyModule.forward's draws, in its order: the coin per sample, then a random action
+            eps = self.eps
+            cond = expand_as_right(torch.rand(tensordict.shape, device=eps.device) < eps, action)
+            random = spec.rand(action.shape[: action.ndim - spec.ndim])
+            action = torch.where(cond, random.to(action.device), action)
+        tensordict.set(self.action_key, action)
+        tensordict.set(self.chosen_action_value_key, chosen)
+        return tensordict

@@ -1,0 +1,72 @@
+"""QValueEGreedyModule acts exactly as TorchRL's QValueModule followed by EGreedyModule."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.data import Categorical, OneHot
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import EGreedyModule, QValueModule
+
+from osfd_torchrl.algorithms.exploration import QValueEGreedyModule
+
+
+def _policies(n_actions=4, eps=0.5):
+    torch.manual_seed(0)
+    net = TensorDictModule(torch.nn.Linear(6, n_actions), ["observation"], ["action_value"])
+    spec = OneHot(n_actions)
+    nested = TensorDictSequential(TensorDictSequential(net, QValueModule(spec=spec)),
+                                  EGreedyModule(spec, eps_init=eps, eps_end=min(eps, 0.1), annealing_num_steps=100))
+    fused = TensorDictSequential(net, QValueEGreedyModule(spec, eps_init=eps, eps_end=min(eps, 0.1),
+                                                          annealing_num_steps=100))
+    return nested, fused
+
+
+@pytest.mark.parametrize("batch", [[], [1], [16], [3, 5]], ids=["unbatched", "b1", "b16", "b3x5"])
+@pytest.mark.parametrize("mode", [ExplorationType.RANDOM, ExplorationType.DETERMINISTIC], ids=["random", "greedy"])
+def test_fused_exploration_writes_what_qvalue_and_egreedy_write(batch, mode):
+    nested, fused = _policies()
+    td = TensorDict({"observation": torch.randn(*batch, 6)}, batch)
+    outs = []
+    for policy in (nested, fused):
+        torch.manual_seed(7)
+        with set_exploration_type(mode), torch.no_grad():
+            outs.append([policy(td.clone()) for _ in range(20)])
+    for a, b in zip(*outs):
+        assert set(a.keys()) == set(b.keys())
+        for key in ("action", "action_value", "chosen_action_value"):
+            assert a[key].dtype == b[key].dtype and torch.equal(a[key], b[key]), key
+    explored = any(not torch.equal(o["action"], (o["action_value"] == o["action_value"].max(-1, True)[0]).long())
+                   for o in outs[1])
+    assert explored == (mode == ExplorationType.RANDOM)  # eps 0.5: some of the 20 calls explored
+
+
+def test_tied_action_values_mark_every_maximal_action_like_qvalue_module():
+    nested, fused = _policies(eps=0.0)  # no exploration: the greedy action itself
+    linear = fused[0].module  # the network both policies share
+    linear.weight.data.zero_()
+    linear.bias.data.fill_(1.0)
+    td = TensorDict({"observation": torch.randn(5, 6)}, [5])
+    a, b = nested(td.clone()), fused(td.clone())
+    assert torch.equal(a["action"], b["action"]) and b["action"].sum() == 20
+    assert torch.equal(a["chosen_action_value"], b["chosen_action_value"])
+
+
+def test_epsilon_schedule_and_state_dict_are_egreedys():
+    spec = OneHot(3)
+    plain = EGreedyModule(spec, eps_init=1.0, eps_end=0.1, annealing_num_steps=10)
+    fused = QValueEGreedyModule(spec, eps_init=1.0, eps_end=0.1, annealing_num_steps=10)
+    assert fused.state_dict().keys() == plain.state_dict().keys()
+    plain.step(4)
+    fused.load_state_dict(plain.state_dict())  # a checkpoint of the nested policy loads
+    assert fused.eps.item() == pytest.approx(0.64)
+
+
+def test_bad_specs_and_inputs_are_refused_with_what_was_expected():
+    with pytest.raises(TypeError, match="OneHot"):
+        QValueEGreedyModule(Categorical(4))
+    module = QValueEGreedyModule(OneHot(4))
+    with pytest.raises(ValueError, match="3 action values, the action spec 4"):
+        module(TensorDict({"action_value": torch.zeros(2, 3)}, [2]))
+    with pytest.raises(KeyError, match="action_value"):
+        module(TensorDict({"q": torch.zeros(2, 4)}, [2]))
