@@ -10,7 +10,12 @@ turns it off); the firing rates the measurement ran at are printed. Ends with ma
 
     ratio osfd/ann batch=1 acting: 1.23
 
+With ``--backbone grid`` the models are the paper's DQN grid net (Conv 3x3/32 pad 1 -> Conv 2x2/64 ->
+FC 512 -> read-out) on a binary ``[C, H, W]`` window (default 6x3x3: the maze's radius-1 window), the
+maze and Pac-Man default.
+
 Usage: python benchmarks/bench_acting.py [--obs 32] [--hidden 512 512] [--rounds 7]
+       python benchmarks/bench_acting.py --backbone grid [--grid 6 3 3] [--hidden 512]
 """
 
 from __future__ import annotations
@@ -29,8 +34,9 @@ from osfd_torchrl.modules import LIFCore
 LABELS = {"snn": "snn(T=4)"}
 
 
-def make_td(model, batch: tuple[int, ...], obs: int) -> TensorDict:
-    td = TensorDict({"observation": torch.randn(*batch, obs),
+def make_td(model, batch: tuple[int, ...], obs: tuple[int, ...]) -> TensorDict:
+    x = torch.randn(*batch, *obs) if len(obs) == 1 else (torch.rand(*batch, *obs) < 0.4).float()  # a grid: cells
+    td = TensorDict({"observation": x,
                      "is_init": torch.zeros(*batch, 1, dtype=torch.bool)}, batch)
     if isinstance(model, LIFCore):
         for k in model.state_keys:
@@ -53,16 +59,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--obs", type=int, default=32)
     parser.add_argument("--hidden", type=int, nargs="+", default=[512, 512])
+    parser.add_argument("--backbone", choices=["mlp", "grid"], default="mlp")
+    parser.add_argument("--grid", type=int, nargs=3, default=[6, 3, 3], help="[C, H, W] of the grid backbone's input")
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--budget-ms", type=float, default=150.0, help="time per measurement")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
+    obs = (args.obs,) if args.backbone == "mlp" else tuple(args.grid)
 
     models = {}
     for fam in FAMILIES:
         opts = {"time_steps": 4} if fam == "snn" else {}
-        m = make_model(fam, (args.obs,), 4, hidden_sizes=tuple(args.hidden), **opts)
+        m = make_model(fam, obs, 4, backbone=args.backbone, hidden_sizes=tuple(args.hidden), **opts)
         with torch.no_grad():  # lively weights: realistic firing, not an all-silent network
             for name, p in m.named_parameters():
                 if name.endswith("weight"):
@@ -72,13 +81,13 @@ def main() -> None:
     cases = []
     for batch in (1, 64):
         for fam, m in models.items():
-            td = make_td(m, (batch,), args.obs)
+            td = make_td(m, (batch,), obs)
 
             def act(m=m, td=td):
                 with torch.no_grad():
                     m(td)
 
-            seq_td = make_td(m, (batch, 1), args.obs)
+            seq_td = make_td(m, (batch, 1), obs)
 
             def train(m=m, td=seq_td):
                 with set_recurrent_mode(True):
@@ -100,7 +109,7 @@ def main() -> None:
             samples[(fam, batch, mode)].append(timer(fn, iters[(fam, batch, mode)]))
     med = {k: min(v) for k, v in samples.items()}
 
-    print(f"obs={args.obs} hidden={args.hidden} threads=1 rounds={args.rounds}"
+    print(f"backbone={args.backbone} obs={list(obs)} hidden={args.hidden} threads=1 rounds={args.rounds}"
           "  (microseconds per call, best of rounds)")
     print(f"{'family':<12}{'b=1 act':>10}{'b=1 train':>11}{'b=64 act':>10}{'b=64 train':>12}"
           f"{'  ratios vs ann (b1 act, b1 train, b64 act, b64 train)'}")
@@ -114,7 +123,7 @@ def main() -> None:
     for fam, m in models.items():
         if isinstance(m, LIFCore):
             with EnergyMeter(m) as meter, torch.no_grad():  # hooks: runs the layer-by-layer path
-                m(make_td(m, (64,), args.obs))
+                m(make_td(m, (64,), obs))
             rates = [f"{n['firing_rate']:.0%}" for n in meter.summary()["neurons"].values()]
             print(f"  {LABELS.get(fam, fam):<11} {' / '.join(rates)}")
     print()
