@@ -9,7 +9,8 @@ defaults:
 
 seed: 0                      # 0 .. 2**32 - 1
 total_frames: 20000          # environment steps (decisions) to train for
-device: cpu                  # cpu only for now (anything else is refused)
+device: cpu                  # cpu | cuda | cuda:N | auto (cuda where available; config.yaml records the pick):
+                             # networks, losses, replay storage and batches there, the envs on the cpu
 threads: 1                   # torch intra-op threads per run (seeds run as parallel processes)
 check_finite: true           # stop at the first NaN/inf in a collected batch, a loss or a gradient norm
 

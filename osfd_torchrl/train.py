@@ -10,6 +10,10 @@ evaluation -> files in the run directory:
 ``videos/`` (``eval.video=true``: one video per evaluation episode);
 Hydra adds ``.hydra/`` (the composed config, its own config, the overrides) and ``train.log``.
 
+``device`` (cpu, cuda, cuda:N, auto: cuda where available; the saved ``config.yaml`` records the device
+used): the networks, target networks, losses, replay storage and collected batches live there; the envs
+step on the CPU (the collector moves each step's tensordict to the policy and its actions back).
+
 A bad config value stops the run before anything is built: ``error: <key>=<value>: <what is allowed>``,
 exit status 2. ``check_finite`` (on by default) stops it at the first NaN/inf in a collected batch, a
 loss or a gradient norm: ``error: non-finite <key> at frame ...``, exit status 1.
@@ -40,7 +44,7 @@ from .energy import EnergyMeter
 from .errors import ConfigError, NonFiniteError
 from .modules import IS_INIT
 from .modules.diagnostics import find_cores, spiking_stats
-from .training.builders import build_env, build_model, env_factory, resolve_backbone
+from .training.builders import build_env, build_model, env_factory, resolve_backbone, resolve_device
 from .training.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 from .training.evaluate import evaluate, video_recorder
 from .training.faults import pause_point
@@ -63,9 +67,11 @@ OmegaConf.register_new_resolver("osfd_run_dir", lambda resume, default: _resume_
 OmegaConf.register_new_resolver("osfd_hydra_subdir", lambda resume: None if resume else ".hydra", replace=True)
 
 
-def make_learner(cfg: DictConfig, env):
-    """Networks and the TorchRL learner for ``cfg.algo`` on ``env``'s specs."""
+def make_learner(cfg: DictConfig, env, device: torch.device | str | None = None):
+    """Networks and the TorchRL learner for ``cfg.algo`` on ``env``'s specs, on ``device`` (default
+    ``cfg.device``: the networks, the target networks, the losses and the replay storage)."""
     resolve_backbone(cfg)  # model.backbone=auto: the env's choice (train() resolves it before saving the config)
+    device = resolve_device(cfg) if device is None else torch.device(device)
     check_finite = bool(cfg.get("check_finite", True))  # NaN/inf guard on batches, losses, gradient norms
     obs_shape = env.observation_spec["observation"].shape[env.batch_dims:]
     spec = env.action_spec_unbatched
@@ -76,13 +82,14 @@ def make_learner(cfg: DictConfig, env):
         actor = build_model(cfg.model, obs_shape, n_out, out_key="params" if continuous else "logits",
                             state_prefix="actor")
         critic = build_model(cfg.model, obs_shape, 1, out_key="state_value", state_prefix="critic")
-        return make_ppo_learner(cfg.algo, actor, critic, spec, continuous, family, check_finite=check_finite)
+        return make_ppo_learner(cfg.algo, actor, critic, spec, continuous, family, check_finite=check_finite,
+                                device=device)
     if not isinstance(spec, OneHot):
         raise ConfigError(f"algo={cfg.algo.name} needs a discrete action space; env {cfg.env.label} has "
                           f"{type(spec).__name__} actions (use algo=ppo)")
     net = build_model(cfg.model, obs_shape, spec.shape[-1])
     state_keys = [k for k in net.in_keys if k not in ("observation", IS_INIT)]  # LIF or LSTM state
-    return make_q_learner(cfg.algo, net, spec, state_keys, family, check_finite=check_finite)
+    return make_q_learner(cfg.algo, net, spec, state_keys, family, check_finite=check_finite, device=device)
 
 
 def collector_envs(cfg: DictConfig) -> int:
@@ -95,7 +102,11 @@ def make_collector(cfg: DictConfig, policy, remaining: int, env=None):
     number of steps of all envs, as the collector would, without its warning); under algo=ppo the batch is
     ``[algo.num_envs, algo.rollout_len]`` (conf/algo/ppo.yaml points the collector's keys at it, and
     ``validate_config`` refuses a collector value that disagrees). ``env``: the env to collect from,
-    built with ``collector_envs(cfg)`` boards (default: built here; ignored with ``collector.workers`` > 1)."""
+    built with ``collector_envs(cfg)`` boards (default: built here; ignored with ``collector.workers`` > 1).
+    The envs step on the CPU; the policy acts on ``cfg.device`` and the batches are stored there (on the
+    CPU the collector keeps its defaults: naming the device adds tensordict casts to every step)."""
+    device = resolve_device(cfg)
+    devices = {} if device.type == "cpu" else {"env_device": "cpu", "policy_device": device, "storing_device": device}
     ppo = cfg.algo.name == "ppo"
     num_envs = collector_envs(cfg)
     continuous = bool(cfg.algo.get("continuous", False))
@@ -107,10 +118,10 @@ def make_collector(cfg: DictConfig, policy, remaining: int, env=None):
     if workers > 1:
         fns = [env_factory(cfg.env, cfg.seed + 1000 * i, num_envs, continuous) for i in range(workers)]
         return MultiSyncCollector(fns, policy, frames_per_batch=frames_per_batch * workers, total_frames=remaining,
-                                  auto_register_policy_transforms=True)
+                                  auto_register_policy_transforms=True, **devices)
     env = build_env(cfg.env, cfg.seed, num_envs, continuous) if env is None else env
     return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=remaining,
-                     auto_register_policy_transforms=True)
+                     auto_register_policy_transforms=True, **devices)
 
 
 def make_logger(cfg: DictConfig, run_dir: Path):
@@ -128,8 +139,9 @@ def make_logger(cfg: DictConfig, run_dir: Path):
 
 
 def membrane_snapshot(core, data, prefix: str, n: int = 2000) -> dict[str, torch.Tensor]:
-    """Up to ``n`` residual membrane values per LIF layer from a collected batch."""
-    return {f"{prefix}lif{i}": data["next", k].flatten()[:n].clone() for i, k in enumerate(core.membrane_keys)}
+    """Up to ``n`` residual membrane values per LIF layer from a collected batch (copied to the CPU)."""
+    return {f"{prefix}lif{i}": data["next", k].flatten()[:n].to("cpu", copy=True)
+            for i, k in enumerate(core.membrane_keys)}
 
 
 def episode_stats(data) -> dict[str, list[float]]:
@@ -207,6 +219,7 @@ def final_evaluation(cfg: DictConfig, learner, counters: dict, run_dir: Path) ->
 
 def _train(cfg: DictConfig, run_dir: Path) -> dict:
     resolve_backbone(cfg)
+    resolve_device(cfg)  # device=auto: the device it picks, as the saved config.yaml records it
     if cfg.resume:  # the run's own config (main() makes it so); nothing is written before the checkpoint loads
         if not (run_dir / CHECKPOINT).exists():
             raise ConfigError(f"resume: no {CHECKPOINT} in {run_dir} (a run stopped before its first checkpoint "

@@ -86,7 +86,7 @@ BAD = [  # (overrides, the message's start, what it must say is allowed)
     ("env=dmlab env.obs_size=32", "env.obs_size=32", "one of 64, 84"),
     ("threads=0", "threads=0", "an integer >= 1"),
     ("seed=-1", "seed=-1", "an integer in 0..4294967295"),
-    ("device=cuda", "device=cuda", "only cpu for now"),
+    ("device=tpu", "device=tpu", "one of cpu, cuda"),
     ("check_finite=maybe", "check_finite=maybe", "true or false"),
     ("logger.log_interval=0", "logger.log_interval=0", "an integer >= 1"),
     ("logger.backend=mlflow", "logger.backend=mlflow", "one of csv, tensorboard, wandb"),
@@ -132,7 +132,7 @@ def test_validation_runs_before_anything_is_built_or_written(tmp_path, monkeypat
 
 CLI_BAD = [("algo.lr=abc", "algo.lr=abc: a number > 0"),
            ("total_frames=0", "total_frames=0: an integer >= 1"),
-           ("device=cuda", "device=cuda: only cpu for now"),
+           ("device=tpu", "device=tpu: one of cpu, cuda"),
            ("algo=ppo collector.frames_per_batch=100", "collector.frames_per_batch=100: algo=ppo collects")]
 
 

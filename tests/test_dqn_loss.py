@@ -127,3 +127,19 @@ def test_the_bound_target_network_follows_target_updates_and_loaded_state():
     lean.load_state_dict(state)
     torchrl.load_state_dict(state)
     torch.testing.assert_close(lean(sample.clone())["loss"], torchrl(sample.clone())["loss"], rtol=1e-6, atol=1e-7)
+
+
+def test_epsilon_anneals_per_batch_as_egreedy_does_per_frame():
+    """One subtraction per batch follows EGreedyModule.step's per-frame loop (to its float32 drift) and
+    stops at eps_end."""
+    from torchrl.data import OneHot
+    from torchrl.modules import EGreedyModule
+
+    from osfd_torchrl.algorithms.q_learning import anneal_epsilon
+
+    loop, once = (EGreedyModule(OneHot(4), eps_init=1.0, eps_end=0.1, annealing_num_steps=1000) for _ in range(2))
+    for frames in [112] * 6 + [50, 300, 112]:
+        loop.step(frames)
+        anneal_epsilon(once, frames)
+        torch.testing.assert_close(once.eps, loop.eps, rtol=0, atol=1e-4)
+    assert once.eps.item() == pytest.approx(0.1) and once.eps.dtype == torch.float32

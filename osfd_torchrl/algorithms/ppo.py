@@ -11,6 +11,9 @@ states are stored with every step. Two minibatch schemes (``algo.minibatch``):
   through the membrane along the sequence (BPTT), several times slower for stateful networks.
 
 Either way the recomputed log-probabilities equal the collected ones before the first update.
+
+Device (``make_ppo_learner(..., device=...)``): both networks move there before the losses are built
+(they keep the modules' own parameters), then the value estimator's and the loss's buffers.
 """
 
 from __future__ import annotations
@@ -106,12 +109,17 @@ class PPOLearner:
 
 
 def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.nn.Module, action_spec,
-                     continuous: bool, family: str, *, check_finite: bool = False) -> PPOLearner:
+                     continuous: bool, family: str, *, check_finite: bool = False,
+                     device: torch.device | str = "cpu") -> PPOLearner:
     """``actor_net`` writes ``logits`` (discrete) or ``params`` (2 x action dims, continuous).
 
     ``check_finite``: stop with a ``NonFiniteError`` at a NaN/inf in a batch, a loss or a gradient norm.
+    ``device``: where both networks (moved there first), the value estimator and the loss live.
     """
     minibatch = minibatch_scheme(cfg, family)
+    device = torch.device(device)
+    actor_net, critic = actor_net.to(device), critic.to(device)
+    action_spec = action_spec.to(device)  # the TanhNormal bounds and the actor's spec
     if continuous:
         head = TensorDictSequential(actor_net, TensorDictModule(NormalParamExtractor(), ["params"], ["loc", "scale"]))
         actor = ProbabilisticActor(head, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
@@ -127,6 +135,8 @@ def make_ppo_learner(cfg: DictConfig, actor_net: torch.nn.Module, critic: torch.
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coeff,
                        critic_coeff=cfg.critic_coeff, normalize_advantage=True, loss_critic_type="l2")
     loss.set_keys(value="state_value")
+    gae.to(device)
+    loss.to(device)
     optim = make_adam([{"params": list(actor.parameters()), "lr": cfg.actor_lr},
                        {"params": list(critic.parameters()), "lr": cfg.critic_lr}])
     return PPOLearner(actor, critic, TensorDictSequential(actor, critic), gae, loss, optim, cfg, minibatch,

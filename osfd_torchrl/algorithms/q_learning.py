@@ -11,6 +11,11 @@ which the loss's online pass recomputes from the stored state before anything re
   ``"is_init"`` after sampling (docs/design.md §2) and the first ``burn_in`` steps of every slice only warm
   the state up (masked out of the loss). ``auto`` picks slices for ``drqn`` (TorchRL's LSTMModule
   writes next-state placeholders, so it cannot replay single transitions) and single otherwise.
+
+Device (``make_q_learner(..., device=...)``): the networks, the target parameters, the loss's and the
+exploration module's buffers and the replay storage live there. The networks move before the loss is
+built: ``DQNLoss`` keeps the module's own ``Parameter`` objects as its online parameters, and moving
+the loss afterwards would give it copies the module no longer computes with.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from torchrl.objectives import HardUpdate, SoftUpdate
 from ..errors import ConfigError
 from ..modules import IS_INIT
 from .dqn_loss import LeanDQNLoss
+from .exploration import QValueEGreedyModule
 from .finite import check_batch, check_grad_norm, check_loss
 from .optim import make_adam
 from .sarsa_loss import SARSALoss
@@ -76,7 +82,7 @@ def add_next_action(data: TensorDictBase) -> TensorDictBase:
 @dataclass
 class QLearner:
     qnet: TensorDictSequential  # network + QValueModule (greedy: the evaluation policy)
-    policy: TensorDictSequential  # qnet + EGreedyModule (collection)
+    policy: TensorDictSequential  # network + QValueEGreedyModule (collection)
     explore: EGreedyModule
     loss: torch.nn.Module
     updater: HardUpdate | SoftUpdate
@@ -139,7 +145,7 @@ class QLearner:
             # slices [S, L]: cut the next-state pass at slice starts and episode starts; burn-in
             sample.set(("next", IS_INIT), sample.get(("next", IS_INIT)) | sample.get(IS_INIT))
             mask = sample.get(("collector", "mask"), None)
-            burn = torch.ones(sample.shape, dtype=torch.bool)
+            burn = torch.ones(sample.shape, dtype=torch.bool, device=sample.device)
             burn[..., : self.burn_in] = False
             sample.set(("collector", "mask"), burn if mask is None else mask & burn)
         return sample if updates == 1 else sample.reshape(updates, -1, *sample.shape[1:])
@@ -156,7 +162,7 @@ class QLearner:
         if self.check_finite:
             check_batch(data, frames)
         self._store(data)
-        self.explore.step(data.numel())
+        anneal_epsilon(self.explore, data.numel())
         out: dict[str, float] = {"epsilon": float(self.explore.eps)}
         if frames < self.init_random_frames or len(self.buffer) < self.batch_size:
             return out
@@ -194,23 +200,41 @@ class QLearner:
             self.updater.counter = state["updater"]
 
 
+def anneal_epsilon(explore: EGreedyModule, frames: int) -> None:
+    """``explore.step(frames)`` as one operation. TorchRL's step runs its linear decay once per frame
+    in a Python loop (three tensor ops a frame, ~4% of a batched maze frame); the decay is linear, so
+    ``frames`` steps are one subtraction, clamped at eps_end (the loop's float32 steps drift from the
+    exact schedule by up to ~1e-4 over a decay; this stays on it)."""
+    with torch.no_grad():
+        drop = frames * (explore.eps_init - explore.eps_end) / explore.annealing_num_steps
+        explore.eps.copy_(torch.maximum(explore.eps_end, explore.eps - drop))
+
+
 def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_keys: list[str],
-                   family: str, *, check_finite: bool = False) -> QLearner:
+                   family: str, *, check_finite: bool = False, device: torch.device | str = "cpu") -> QLearner:
     """Build DQN (``cfg.double`` for Double DQN) or SARSA (``cfg.name == "sarsa"``) around ``net``.
 
     ``check_finite``: stop with a ``NonFiniteError`` at a NaN/inf in a batch, a loss or a gradient norm.
+    ``device``: where ``net`` (moved there first), the losses, the exploration and the replay storage live.
     """
     mode = replay_mode(cfg, family)
+    device = torch.device(device)
+    net = net.to(device)  # before the loss is built (see the module docstring)
+    action_spec = action_spec.to(device)  # EGreedyModule draws its random actions from the spec
     qnet = TensorDictSequential(net, QValueModule(spec=action_spec))
-    explore = EGreedyModule(action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
-                            annealing_num_steps=cfg.eps_decay_frames)
-    policy = TensorDictSequential(qnet, explore)
+    # collection: the network, then QValueModule's greedy action and EGreedyModule's exploration in one
+    # module (algorithms/exploration.py: the same actions, bit for bit, without two modules' plumbing)
+    explore = QValueEGreedyModule(action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
+                                  annealing_num_steps=cfg.eps_decay_frames)
+    policy = TensorDictSequential(net, explore)
     if cfg.name == "sarsa":
         loss = SARSALoss(qnet, gamma=cfg.gamma, loss_function=cfg.loss, delay_value=True)
     else:
         loss = LeanDQNLoss(qnet, action_space=action_spec, delay_value=True, double_dqn=bool(cfg.double),
                            loss_function=cfg.loss)
         loss.make_value_estimator(gamma=cfg.gamma)
+    loss.to(device)  # what is not the network's yet: the value estimator's and SARSA's gamma
+    explore.to(device)
     if cfg.target_update == "hard":
         updater = HardUpdate(loss, value_network_update_interval=cfg.hard_update_interval)
     elif cfg.target_update == "soft":
@@ -219,12 +243,13 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
         raise ConfigError(f"algo.target_update={cfg.target_update}: one of hard, soft")
     optim = make_adam(loss.parameters(), lr=cfg.lr)
     # minibatch sizes are given per draw (QLearner.minibatch_rows x the round's updates)
+    storage = LazyTensorStorage(cfg.buffer_size, device=device)
     if mode == "single":
-        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size))
+        buffer = TensorDictReplayBuffer(storage=storage)
     else:
         length = cfg.replay.slice_len
         sampler = SliceSampler(slice_len=length, traj_key=("collector", "traj_ids"), strict_length=False,
                                output_layout="batch_time")
-        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=sampler)
+        buffer = TensorDictReplayBuffer(storage=storage, sampler=sampler)
     return QLearner(qnet, policy, explore, loss, updater, optim, buffer, cfg, mode, state_keys,
                     check_finite=check_finite)

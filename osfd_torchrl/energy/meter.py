@@ -53,7 +53,7 @@ def spike_ops(layer: nn.Module, x: torch.Tensor) -> float:
     if isinstance(layer, nn.Linear):
         return float(x.sum()) * layer.out_features
     if isinstance(layer, nn.Conv2d):
-        ones = torch.ones(layer.out_channels, layer.in_channels // layer.groups, *layer.kernel_size)
+        ones = torch.ones(layer.out_channels, layer.in_channels // layer.groups, *layer.kernel_size, device=x.device)
         return float(F.conv2d(x.float(), ones, None, layer.stride, layer.padding, layer.dilation, layer.groups).sum())
     raise TypeError(f"no spike count for {type(layer).__name__}")
 
@@ -147,7 +147,7 @@ class EnergyMeter:
                 have = sum(m.numel() for m in stats.membranes)
                 if have < self.membrane_samples:
                     v = td.get(("next", key)).detach().flatten()
-                    stats.membranes.append(v[: self.membrane_samples - have].clone())
+                    stats.membranes.append(v[: self.membrane_samples - have].to("cpu", copy=True))
 
         return hook
 
@@ -190,7 +190,7 @@ class EnergyMeter:
                 "energy_15pct_pj_per_decision": assumed / n, "layers": layers, "neurons": neurons}
 
     def membranes(self) -> dict[str, torch.Tensor]:
-        """Sampled membrane potentials per LIF layer."""
+        """Sampled membrane potentials per LIF layer (CPU tensors, whatever device the model runs on)."""
         return {k: torch.cat(v.membranes) for k, v in self.neurons.items() if v.membranes}
 
 

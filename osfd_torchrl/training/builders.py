@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 from typing import Any
 
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ..envs import make_env
@@ -41,6 +42,18 @@ def resolve_backbone(cfg: DictConfig) -> None:
     """``model.backbone=auto`` becomes the env's own choice (``env.backbone``; mlp where it names none)."""
     if cfg.model.get("backbone", "auto") == "auto":
         cfg.model.backbone = cfg.env.get("backbone", None) or "mlp"
+
+
+def resolve_device(cfg: DictConfig) -> torch.device:
+    """``cfg.device`` on this machine: ``auto`` is written back as the device it picks (``cuda`` where
+    ``torch.cuda.is_available()``, else ``cpu``), so that the run's saved config records the device it
+    used; ``cuda`` / ``cuda:N`` must exist here (``ConfigError`` otherwise, see ``validate.device_name``)."""
+    from .validate import device_name
+
+    name = device_name(cfg.get("device", "cpu"))
+    if cfg.get("device", "cpu") != name:
+        cfg.device = name
+    return torch.device(name)
 
 
 def build_env(env_cfg: DictConfig, seed: int, num_envs: int = 1, continuous: bool = False):

@@ -13,6 +13,11 @@ Write order, so that a SIGKILL anywhere leaves a checkpoint and the buffer it na
    item count, cursor and write count that file must have;
 3. the buffer files no checkpoint names any more are removed.
 On load, a buffer file that disagrees with its checkpoint is an error, never silently accepted.
+
+Files load onto the CPU (``map_location="cpu"``) and are copied into the learner's own tensors, on
+whatever device it runs: a run trained on cuda resumes on a CPU-only machine and the other way round.
+Where CUDA was in use, its generators' states are saved too, and restored where the same number of
+CUDA devices is present.
 """
 
 from __future__ import annotations
@@ -38,10 +43,13 @@ FORMAT = 2  # 1: the pickled format of earlier versions (numpy RNG objects, Torc
 def rng_state() -> dict:
     kind, keys, pos, has_gauss, gauss = np.random.get_state()
     version, internal, gauss_next = random.getstate()
-    return {"torch": torch.get_rng_state(),
-            "numpy": {"kind": str(kind), "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
-                      "has_gauss": int(has_gauss), "gauss": float(gauss)},
-            "python": {"version": int(version), "state": list(internal), "gauss_next": gauss_next}}
+    state = {"torch": torch.get_rng_state(),
+             "numpy": {"kind": str(kind), "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
+                       "has_gauss": int(has_gauss), "gauss": float(gauss)},
+             "python": {"version": int(version), "state": list(internal), "gauss_next": gauss_next}}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():  # device=cuda: exploration draws there
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
 
 
 def set_rng_state(state: dict) -> None:
@@ -50,12 +58,15 @@ def set_rng_state(state: dict) -> None:
     np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
     p = state["python"]
     random.setstate((p["version"], tuple(p["state"]), p["gauss_next"]))
+    cuda = state.get("cuda")
+    if cuda and torch.cuda.is_available() and len(cuda) == torch.cuda.device_count():
+        torch.cuda.set_rng_state_all(cuda)
 
 
 def safe_load(path: Path) -> dict:
     """``torch.load(weights_only=True)``; anything else in the file is refused with one line."""
     try:
-        state = torch.load(path, weights_only=True)
+        state = torch.load(path, map_location="cpu", weights_only=True)  # a cuda run's file loads anywhere
     except pickle.UnpicklingError as err:
         lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
         why = next((ln for ln in lines if "GLOBAL" in ln or "Unsupported" in ln), lines[-1] if lines else "")

@@ -3,7 +3,9 @@
 ``evaluate`` runs the episodes; ``metered_evaluation`` runs them under an ``EnergyMeter`` and adds the
 energy they cost, as the training's final evaluation does. Both are what ``python -m
 osfd_torchrl.evaluate`` runs on a loaded policy; given an ``EpisodeRecorder`` (``report/video.py``) they
-also write one video per episode.
+also write one video per episode. The env steps on its own device (the CPU for this project's envs);
+a policy on another device (``device=cuda``) gets each step's tensordict moved there and its actions
+moved back (``env.rollout(..., auto_cast_to_device=True)``).
 """
 
 from __future__ import annotations
@@ -19,6 +21,13 @@ from torchrl.modules.utils import get_primers_from_module
 EVAL_SEED_OFFSET = 10_000  # the final evaluation's env is seeded with the run's seed + this
 
 
+def policy_device(policy) -> torch.device | None:
+    """The device of ``policy``'s first parameter (None for a policy without parameters)."""
+    params = getattr(policy, "parameters", None)
+    first = next(iter(params()), None) if callable(params) else None
+    return None if first is None else first.device
+
+
 def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, recorder=None) -> dict:
     """Mean, std and per-episode returns (and success where the env reports it) of ``episodes`` runs.
 
@@ -28,11 +37,13 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
     if primer is not None:
         env.append_transform(primer)
     cap = max_steps or 100_000
+    device = policy_device(policy)
+    cast = device is not None and device != (env.device or torch.device("cpu"))  # e.g. a cuda policy, a cpu env
     returns, successes, lengths = [], [], []
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
             acting = policy if recorder is None else recorder.watch(policy)
-            data = env.rollout(cap, acting, break_when_any_done=True)
+            data = env.rollout(cap, acting, break_when_any_done=True, auto_cast_to_device=cast)
             if recorder is not None:
                 recorder.finish(data)
             returns.append(float(data["next", "reward"].sum()))

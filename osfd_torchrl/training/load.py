@@ -13,6 +13,11 @@ is one ``ConfigError`` line naming it.
 
 ``load_env(run, seed=..., radius=2, max_steps=50)`` overrides env keys (as ``env.<key>=...`` would in
 training); ``check_env_fits(policy, env)`` refuses an env whose observations the networks cannot take.
+
+``load_policy(run, device="cuda")`` puts the networks on a device (default the CPU, whatever the run
+trained on: the checkpoint loads onto the CPU first, so a run trained on cuda loads on a CPU-only
+machine); a policy on another device than the tensordicts it is given moves them there and its
+results back.
 """
 
 from __future__ import annotations
@@ -40,13 +45,16 @@ _LABELS = {"maze": ("maze-{}", "task"), "pacman": ("pacman-{}", "layout"), "dmla
 class LoadedPolicy(TensorDictModuleBase):
     """A trained policy, ready for ``env.rollout`` or a TorchRL collector: it acts without gradients and
     with its own exploration type (deterministic: greedy Q / the distribution's mode; else the run's
-    final epsilon-greedy or a sample). The networks are ``policy.policy``; ``run_dir``, ``config``,
-    ``frames`` (trained), ``observation_shape`` (what the networks take) describe where it comes from."""
+    final epsilon-greedy or a sample). The networks are ``policy.policy``, on ``device``; ``run_dir``,
+    ``config``, ``frames`` (trained), ``observation_shape`` (what the networks take) describe where it
+    comes from. Given a tensordict on another device (an env's, on the CPU), it acts on a copy on
+    ``device`` and writes the results back into the tensordict given."""
 
     def __init__(self, policy: TensorDictModuleBase, *, deterministic: bool, run_dir: Path, config: DictConfig,
-                 frames: int, observation_shape: torch.Size) -> None:
+                 frames: int, observation_shape: torch.Size, device: torch.device | str = "cpu") -> None:
         super().__init__()
         self.policy = policy
+        self.device = torch.device(device)
         self.in_keys, self.out_keys = list(policy.in_keys), list(policy.out_keys)
         self.deterministic = bool(deterministic)
         self.exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
@@ -55,7 +63,18 @@ class LoadedPolicy(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         with torch.no_grad(), set_exploration_type(self.exploration):
-            return self.policy(tensordict)
+            source = _device_of(tensordict)
+            if source is None or source == self.device:
+                return self.policy(tensordict)
+            return tensordict.update(self.policy(tensordict.to(self.device)).to(source))
+
+
+def _device_of(td: TensorDictBase) -> torch.device | None:
+    """``td.device``, or where it has none (a collector's carrier), the device of its first tensor."""
+    if td.device is not None:
+        return td.device
+    first = next(iter(td.values(True, True)), None)
+    return first.device if isinstance(first, torch.Tensor) else None
 
 
 # ------------------------------------------------------------------ config
@@ -76,7 +95,7 @@ def read_config(run_dir: Path) -> DictConfig:
     if not isinstance(cfg, DictConfig) or not {"algo", "model", "env", "seed"} <= set(cfg):
         raise ConfigError(f"{path}: not an osfd_torchrl run config (needs algo, model, env and seed)")
     try:
-        validate_config(cfg)
+        validate_config(cfg, device_here=False)  # a run trained on cuda is read on a CPU-only machine too
     except ConfigError as err:
         raise ConfigError(f"{path}: {err}") from None
     return cfg
@@ -120,7 +139,7 @@ def apply_env_overrides(cfg: DictConfig, overrides: dict[str, Any]) -> DictConfi
         OmegaConf.update(cfg.env, key, value, merge=False)
     if derived:
         cfg.env.label = pattern.format(cfg.env[field])
-    validate_config(cfg)
+    validate_config(cfg, device_here=False)
     return cfg
 
 
@@ -182,12 +201,14 @@ def read_checkpoint(path: Path) -> dict:
 def load_policy(run_dir: str | Path, *, deterministic: bool = True, device: str | None = None) -> LoadedPolicy:
     """The run's trained policy (see ``LoadedPolicy``), rebuilt from its ``config.yaml`` by the training's
     builders, with the weights of its ``checkpoint.pt``; its primer (the state keys the env must carry)
-    is ``torchrl.modules.utils.get_primers_from_module(policy)``. ``device``: ``None`` or ``"cpu"``."""
+    is ``torchrl.modules.utils.get_primers_from_module(policy)``. ``device``: where the networks run,
+    ``cpu`` (default, None), ``cuda``, ``cuda:N`` or ``auto`` (cuda where available), whatever device
+    the run trained on; one that this machine lacks is a ``ConfigError``."""
     from ..train import make_learner
     from .builders import build_env
+    from .validate import device_name
 
-    if device not in (None, "cpu") and str(device) != "cpu":
-        raise ConfigError(f"device={device}: only cpu for now (CUDA support is a later issue)")
+    device = torch.device(device_name("cpu" if device is None else str(device)))
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
     _check_env_config(cfg, run_dir / CONFIG)
@@ -195,7 +216,7 @@ def load_policy(run_dir: str | Path, *, deterministic: bool = True, device: str 
     probe = build_env(cfg.env, int(cfg.seed), 1, _continuous(cfg))
     try:
         obs_shape = probe.observation_spec["observation"].shape[probe.batch_dims:]
-        learner = make_learner(cfg, probe)
+        learner = make_learner(cfg, probe, device=device)
     finally:
         probe.close()
     try:
@@ -212,7 +233,7 @@ def load_policy(run_dir: str | Path, *, deterministic: bool = True, device: str 
         policy = learner.actor if cfg.algo.name == "ppo" else learner.policy
     frames = int(state.get("counters", {}).get("frames", 0))
     return LoadedPolicy(policy, deterministic=deterministic, run_dir=run_dir, config=cfg, frames=frames,
-                        observation_shape=obs_shape)
+                        observation_shape=obs_shape, device=device)
 
 
 def check_env_fits(policy: LoadedPolicy, env) -> None:

@@ -3,7 +3,8 @@
 ``resumed_config`` (called by ``main`` with what Hydra composed and the command-line overrides) returns
 the run's saved config. An override that agrees with the run is accepted (so repeating the original
 command with ``resume=true`` works); one that disagrees is refused with one line, except those in
-``MAY_CHANGE``: ``total_frames`` (to extend a run) and ``logger.progress`` (display only). Hydra's own
+``MAY_CHANGE``: ``total_frames`` (to extend a run), ``logger.progress`` (display only) and ``device``
+(where it computes: a run trained on cuda resumes on a CPU-only machine with ``device=cpu``). Hydra's own
 overrides (``hydra.*``, ``hydra/...``) are Hydra's business. ``check_same_config`` is the same rule for
 callers of ``train()`` that pass a config themselves.
 """
@@ -18,9 +19,10 @@ from omegaconf import DictConfig, OmegaConf
 from ..errors import ConfigError
 from .builders import resolve_backbone
 
-MAY_CHANGE = ("total_frames", "logger.progress")
+MAY_CHANGE = ("total_frames", "logger.progress", "device")
 _ABSENT = object()
-_RULE = "a resumed run keeps its own config.yaml (only total_frames, to extend it, and logger.progress may change)"
+_RULE = ("a resumed run keeps its own config.yaml (only total_frames, to extend it, logger.progress and device "
+         "may change)")
 
 
 def saved_config(run_dir: Path) -> DictConfig:

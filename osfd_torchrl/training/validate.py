@@ -6,11 +6,16 @@ as ``error: ...`` and exits with status 2. The ranges are what the code supports
 where that means "never" is refused where it would mean "every frame", a buffer smaller than a
 minibatch would never train, ...); what only the env can tell (a gym id's action space, an image
 too small for a backbone) is still checked where the env is built.
+
+``device`` is the one value that depends on the machine too: ``check_device`` reads its spelling,
+``device_name`` also whether this machine has it (``validate_config(cfg)`` does both;
+``validate_config(cfg, device_here=False)`` only the spelling, for reading a run trained elsewhere).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +26,8 @@ from ..errors import ConfigError
 
 Q_ALGOS = ("dqn", "ddqn", "sarsa")
 ALGOS = (*Q_ALGOS, "ppo")
-DEVICES = ("cpu",)  # the GPU issue adds cuda
+DEVICE_ALLOWED = "one of cpu, cuda, cuda:N (N: a GPU index), auto (cuda where available, else cpu)"
+_CUDA_INDEX = re.compile(r"cuda:(0|[1-9][0-9]*)")
 LOGGERS = ("csv", "tensorboard", "wandb")
 LOSSES = ("l2", "l1", "smooth_l1")  # TorchRL's distance_loss
 ENV_KINDS = ("maze", "pacman", "dmlab", "gym")
@@ -106,13 +112,46 @@ class _Reader:
         return value
 
 
-def validate_config(cfg: DictConfig) -> None:
+def check_device(value: Any, key: str = "device") -> str:
+    """``value`` if it spells a device (``cpu``, ``cuda``, ``cuda:N``, ``auto``); else ``ConfigError``."""
+    if isinstance(value, str) and (value in ("cpu", "cuda", "auto") or _CUDA_INDEX.fullmatch(value)):
+        return value
+    raise ConfigError(f"{key}={show(value)}: {DEVICE_ALLOWED}")
+
+
+def device_name(value: Any, key: str = "device") -> str:
+    """The device ``value`` names on this machine: ``auto`` becomes ``cuda`` where
+    ``torch.cuda.is_available()``, else ``cpu``; ``cuda`` / ``cuda:N`` must exist here (``ConfigError``,
+    one line, otherwise)."""
+    value = check_device(value, key)
+    if value == "cpu":
+        return value
+    import torch
+
+    available = torch.cuda.is_available()
+    if value == "auto":
+        return "cuda" if available else "cpu"
+    if not available:
+        raise ConfigError(f"{key}={value}: CUDA is not available on this machine "
+                          f"(torch.cuda.is_available() is false; torch {torch.__version__}, CUDA build "
+                          f"{torch.version.cuda or 'none'}); use device=cpu, or device=auto to pick cuda where it is "
+                          "available")
+    count = torch.cuda.device_count()
+    if value != "cuda" and int(value.split(":")[1]) >= count:
+        raise ConfigError(f"{key}={value}: this machine has {count} CUDA device{'s' if count != 1 else ''} "
+                          f"(cuda:0..cuda:{count - 1})")
+    return value
+
+
+def validate_config(cfg: DictConfig, *, device_here: bool = True) -> None:
     """Raise ``ConfigError("<key>=<value>: <what is allowed>")`` at the first bad value of ``cfg``.
 
-    Reads only the config: call it before any env, network or file is made.
+    Reads only the config: call it before any env, network or file is made. ``device_here=False``
+    checks the spelling of ``device`` but not that this machine has it (a run trained on cuda, read
+    on a CPU-only machine).
     """
     r = _Reader(cfg)
-    _run(r)
+    _run(r, device_here)
     algo = r.choice("algo.name", ALGOS)
     family = _model(r)
     kind = _env(r)
@@ -124,12 +163,14 @@ def validate_config(cfg: DictConfig) -> None:
         _q_learning(r, family)
 
 
-def _run(r: _Reader) -> None:
+def _run(r: _Reader, device_here: bool = True) -> None:
     r.integer("seed", 0, 2**32 - 1)  # numpy's seed range
     r.integer("total_frames", 1)
-    device = r.get("device")
-    if device not in DEVICES:
-        r.fail("device", device, "only cpu for now (CUDA support is a later issue)")
+    device = r.get("device", allowed=DEVICE_ALLOWED)
+    if device_here:
+        device_name(device)  # cuda must exist on this machine
+    else:
+        check_device(device)
     r.integer("threads", 1)
     r.flag("check_finite", optional=True)
     r.integer("collector.workers", 1)
