@@ -208,7 +208,32 @@ def test_event_driven_synapse_equals_the_dense_linear(n, k, o, graded, bias):
         assert torch.equal(ext.synapse_forward(x, lin.weight, lin.bias, DENSE, UNKNOWN), want)
 
 
-def test_synapse_runs_dense_on_dense_input_and_event_driven_on_sparse_spikes():
+# the cost model fitted on the AVX-512 development machine (csrc/synapse.cpp's Costs defaults): the
+# choice tests below check the model's logic under known constants, not this machine's speed
+AVX512_COSTS = dict(dense_call=5000, dense_input=0.4, dense_mac=0.014, dense_weight=0.08, transpose=0.1,
+                    compact=0.17, sample_tile=3.6, add=0.34, add_l2=0.42)
+
+
+@pytest.fixture
+def avx512_costs():
+    before = B.set_synapse_costs(**AVX512_COSTS)
+    yield
+    B.set_synapse_costs(**before)
+
+
+def test_shipped_costs_follow_the_vector_width_the_kernel_runs_with():
+    """AVX2-only CPUs ship their own fit (event-driven adds ~15x dearer than with AVX-512)."""
+    import os
+
+    flags = open("/proc/cpuinfo").read().split() if os.path.exists("/proc/cpuinfo") else []
+    costs = B.synapse_costs()
+    if "avx512f" in flags:
+        assert costs["add"] == AVX512_COSTS["add"]
+    elif "avx2" in flags:
+        assert costs["add"] > 10 * AVX512_COSTS["add"] and costs["dense_mac"] > AVX512_COSTS["dense_mac"]
+
+
+def test_synapse_runs_dense_on_dense_input_and_event_driven_on_sparse_spikes(avx512_costs):
     torch.manual_seed(12)
     lin = torch.nn.Linear(512, 512)
     ext = B.kernel()
@@ -222,7 +247,7 @@ def test_synapse_runs_dense_on_dense_input_and_event_driven_on_sparse_spikes():
         assert torch.equal(ext.synapse_forward(one, lin.weight, lin.bias, AUTO, 1), lin(one))
 
 
-def test_synapse_credits_the_dense_product_its_intra_op_threads():
+def test_synapse_credits_the_dense_product_its_intra_op_threads(avx512_costs):
     """45% firing at batch 64: event-driven on one thread, dense (multi-threaded at::linear) on two."""
     torch.manual_seed(17)
     lin = torch.nn.Linear(512, 512)

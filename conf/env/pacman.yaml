@@ -7,6 +7,6 @@ noise: 0.0                   # observation noise p in [0, 1), see the README's n
 ghost_policy: random         # random | directional
 max_steps: 500
 backbone: grid               # what model.backbone=auto resolves to: the paper's DQN grid net (table 6)
-num_envs: 1                  # DQN/DDQN/SARSA: one board by default; 16 (collector.num_envs=16) is 2.2x faster but
-                             # learned less per frame at 20k frames (README, "Vectorized collection")
+num_envs: 4                  # DQN/DDQN/SARSA collect from 4 boards (collector.num_envs); 16 learned less per frame
+                             # with the mlp net, 4 as much as 1 with the grid net (README, "Vectorized collection")
 options: {}

@@ -155,7 +155,21 @@ struct Costs {
   double transpose = 0.1, compact = 0.17, sample_tile = 3.6, add = 0.34, add_l2 = 0.42, graded = 1.3;
   double thread_gain = 0.7, thread_batch = 64, l1_bytes = 65536, min_batch = 8;
 };
-Costs g_costs;
+// The shipped constants, fitted by benchmarks/bench_synapse.py: the defaults above on the AVX-512 Intel
+// Xeon the kernel was developed on; these on an AVX2-only AMD EPYC, where one 16-wide add of an active
+// input costs ~15x as much and the dense product ~4x (event-driven then pays only below ~5% firing).
+// Picked at load time by the vector width the kernel's clones run with.
+Costs default_costs() {
+  Costs c;
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (!__builtin_cpu_supports("avx512f")) {
+    c.dense_call = 10820; c.dense_input = 0; c.dense_mac = 0.05484; c.dense_weight = 0.2722;
+    c.transpose = 0.9019; c.compact = 2.641; c.sample_tile = 0; c.add = 5.163; c.add_l2 = 5.163;
+  }
+#endif
+  return c;
+}
+Costs g_costs = default_costs();
 
 double* cost_field(Costs& c, const std::string& name) {
   static const std::map<std::string, double Costs::*> fields = {
