@@ -158,9 +158,9 @@ def test_ppo_sets_the_collector_keys_from_its_own_and_refuses_others():
     validate_config(cfg)
     validate_config(cfg_of("algo=ppo", "algo.num_envs=2", "algo.rollout_len=25", "collector.frames_per_batch=50"))
     assert cfg_of("algo=dqn").collector.frames_per_batch == 100
-    # Q-learning's env count is the env's default: 16 maze boards, one Pac-Man board, one gym env
+    # Q-learning's env count is the env's default: 16 maze boards, 4 Pac-Man boards, one gym env
     assert [cfg_of("algo=dqn", e).collector.num_envs for e in ("env=u_shape", "env=mediumClassic", "env=cartpole")] \
-        == [16, 1, 1]
+        == [16, 4, 1]
     saved = OmegaConf.to_container(cfg_of("algo=ppo", "algo.num_envs=4"), resolve=True)  # what config.yaml shows
     assert saved["collector"]["num_envs"] == 4
 
