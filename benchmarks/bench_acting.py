@@ -34,18 +34,57 @@ from osfd_torchrl.modules import LIFCore
 LABELS = {"snn": "snn(T=4)"}
 
 
-def make_td(model, batch: tuple[int, ...], obs: tuple[int, ...]) -> TensorDict:
-    x = torch.randn(*batch, *obs) if len(obs) == 1 else (torch.rand(*batch, *obs) < 0.4).float()  # a grid: cells
+def make_td(model, batch: tuple[int, ...], obs: tuple[int, ...], device="cpu") -> TensorDict:
+    """The model's input with its state keys already there (as a collector holds them)."""
+    x = torch.randn(*batch, *obs, device=device) if len(obs) == 1 else \
+        (torch.rand(*batch, *obs, device=device) < 0.4).float()  # a grid: cells
     td = TensorDict({"observation": x,
-                     "is_init": torch.zeros(*batch, 1, dtype=torch.bool)}, batch)
+                     "is_init": torch.zeros(*batch, 1, dtype=torch.bool, device=device)}, batch)
     if isinstance(model, LIFCore):
         for k in model.state_keys:
-            td[k] = torch.rand(*batch, *model._state_shapes[k])
+            td[k] = torch.rand(*batch, *model._state_shapes[k], device=device)
     elif "lstm_h" in model.in_keys:
         width = model[1].lstm.hidden_size
-        td["lstm_h"] = torch.zeros(*batch, 1, width)
-        td["lstm_c"] = torch.zeros(*batch, 1, width)
+        td["lstm_h"] = torch.zeros(*batch, 1, width, device=device)
+        td["lstm_c"] = torch.zeros(*batch, 1, width, device=device)
     return td
+
+
+def lively_models(obs: tuple[int, ...], hidden, backbone: str = "mlp", device="cpu") -> dict:
+    """Every family (snn with T=4) with weights scaled up for realistic firing, not an all-silent net."""
+    models = {}
+    for fam in FAMILIES:
+        opts = {"time_steps": 4} if fam == "snn" else {}
+        m = make_model(fam, obs, 4, backbone=backbone, hidden_sizes=tuple(hidden), **opts)
+        with torch.no_grad():
+            for name, p in m.named_parameters():
+                if name.endswith("weight"):
+                    p.mul_(3.0)
+        models[fam] = m.to(device)
+    return models
+
+
+def step_cases(models: dict, batches, obs: tuple[int, ...], device="cpu") -> list:
+    """``(family, batch, "acting" | "training", fn)``: one step-mode call under no_grad, and forward +
+    backward of a ``[batch, 1]`` replay sample in recurrent mode."""
+    cases = []
+    for batch in batches:
+        for fam, m in models.items():
+            td = make_td(m, (batch,), obs, device)
+
+            def act(m=m, td=td):
+                with torch.no_grad():
+                    m(td)
+
+            seq_td = make_td(m, (batch, 1), obs, device)
+
+            def train(m=m, td=seq_td):
+                with set_recurrent_mode(True):
+                    out = m(td.clone(False))
+                out["action_value"].sum().backward()
+
+            cases += [(fam, batch, "acting", act), (fam, batch, "training", train)]
+    return cases
 
 
 def timer(fn, iters: int) -> float:
@@ -68,33 +107,8 @@ def main() -> None:
     torch.manual_seed(0)
     obs = (args.obs,) if args.backbone == "mlp" else tuple(args.grid)
 
-    models = {}
-    for fam in FAMILIES:
-        opts = {"time_steps": 4} if fam == "snn" else {}
-        m = make_model(fam, obs, 4, backbone=args.backbone, hidden_sizes=tuple(args.hidden), **opts)
-        with torch.no_grad():  # lively weights: realistic firing, not an all-silent network
-            for name, p in m.named_parameters():
-                if name.endswith("weight"):
-                    p.mul_(3.0)
-        models[fam] = m
-
-    cases = []
-    for batch in (1, 64):
-        for fam, m in models.items():
-            td = make_td(m, (batch,), obs)
-
-            def act(m=m, td=td):
-                with torch.no_grad():
-                    m(td)
-
-            seq_td = make_td(m, (batch, 1), obs)
-
-            def train(m=m, td=seq_td):
-                with set_recurrent_mode(True):
-                    out = m(td.clone(False))
-                out["action_value"].sum().backward()
-
-            cases += [(fam, batch, "acting", act), (fam, batch, "training", train)]
+    models = lively_models(obs, args.hidden, args.backbone)
+    cases = step_cases(models, (1, 64), obs)
 
     iters = {}
     for key in cases:  # warm up and size each measurement to the budget

@@ -33,28 +33,11 @@ import time
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict
-from torchrl.modules import set_recurrent_mode
+from bench_acting import LABELS, lively_models, step_cases  # benchmarks/ is on the path as a script
 
-from osfd_torchrl import FAMILIES, make_model
-from osfd_torchrl.modules import LIFCore
+from osfd_torchrl import FAMILIES
 
 ROOT = Path(__file__).resolve().parents[1]
-LABELS = {"snn": "snn(T=4)"}
-
-
-def make_td(model, batch: tuple[int, ...], obs: int, device: torch.device) -> TensorDict:
-    """The model's input with its state keys (``bench_acting.make_td``, on ``device``)."""
-    td = TensorDict({"observation": torch.randn(*batch, obs, device=device),
-                     "is_init": torch.zeros(*batch, 1, dtype=torch.bool, device=device)}, batch)
-    if isinstance(model, LIFCore):
-        for k in model.state_keys:
-            td[k] = torch.rand(*batch, *model._state_shapes[k], device=device)
-    elif "lstm_h" in model.in_keys:
-        width = model[1].lstm.hidden_size
-        td["lstm_h"] = torch.zeros(*batch, 1, width, device=device)
-        td["lstm_c"] = torch.zeros(*batch, 1, width, device=device)
-    return td
 
 
 def synchronize(device: torch.device) -> None:
@@ -74,33 +57,8 @@ def timer(fn, iters: int, device: torch.device) -> float:
 
 def step_benchmark(args, device: torch.device) -> dict[tuple[str, int, str], float]:
     torch.manual_seed(0)
-    models = {}
-    for fam in FAMILIES:
-        opts = {"time_steps": 4} if fam == "snn" else {}
-        m = make_model(fam, (args.obs,), 4, hidden_sizes=tuple(args.hidden), **opts)
-        with torch.no_grad():  # lively weights: realistic firing, not an all-silent network
-            for name, p in m.named_parameters():
-                if name.endswith("weight"):
-                    p.mul_(3.0)
-        models[fam] = m.to(device)
-
-    cases = []
-    for batch in args.batches:
-        for fam, m in models.items():
-            td = make_td(m, (batch,), args.obs, device)
-
-            def act(m=m, td=td):
-                with torch.no_grad():
-                    m(td)
-
-            seq_td = make_td(m, (batch, 1), args.obs, device)
-
-            def train(m=m, td=seq_td):
-                with set_recurrent_mode(True):
-                    out = m(td.clone(False))
-                out["action_value"].sum().backward()
-
-            cases += [(fam, batch, "acting", act), (fam, batch, "training", train)]
+    models = lively_models((args.obs,), args.hidden, device=device)
+    cases = step_cases(models, args.batches, (args.obs,), device)
 
     iters = {}
     for fam, batch, mode, fn in cases:  # warm up (CUDA context, cuBLAS handles, caching allocator) and size

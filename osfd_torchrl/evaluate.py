@@ -24,44 +24,17 @@ import re
 import sys
 from pathlib import Path
 
+from .cli import OneLineParser, checked, positive_int
 from .errors import ConfigError
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, not the usage block
-        message = message.replace("RUN_DIR, KEY=VALUE", "RUN_DIR")  # intermixed parsing names the optional pairs
-        print(f"error: {message} (see python -m osfd_torchrl.evaluate --help)", file=sys.stderr)
-        sys.exit(2)
+class _Parser(OneLineParser):
+    def error(self, message: str):
+        super().error(message.replace("RUN_DIR, KEY=VALUE", "RUN_DIR"))  # intermixed parsing names the pairs
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1 or str(value) != text.strip():
-        raise argparse.ArgumentTypeError(f"{text!r}: an integer >= 1")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 2**32 - 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: an integer in 0..{2**32 - 1}")
-    return value
-
-
-def _fps(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = 0.0
-    if not 0 < value <= 120:
-        raise argparse.ArgumentTypeError(f"{text!r}: a number in (0, 120]")
-    return value
+_seed = checked(int, lambda v: 0 <= v <= 2**32 - 1, f"an integer in 0..{2**32 - 1}")
+_fps = checked(float, lambda v: 0 < v <= 120, "a number in (0, 120]")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -69,8 +42,8 @@ def parser() -> argparse.ArgumentParser:
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a training run's directory")
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="env keys to change, e.g. env.max_steps=50")
-    p.add_argument("--episodes", type=_positive_int, default=None, help="episodes (default: the run's eval.episodes)")
-    p.add_argument("--max-steps", type=_positive_int, default=None,
+    p.add_argument("--episodes", type=positive_int, default=None, help="episodes (default: the run's eval.episodes)")
+    p.add_argument("--max-steps", type=positive_int, default=None,
                    help="decisions per episode at most (default: the run's eval.max_steps, else the env's limit)")
     p.add_argument("--seed", type=_seed, default=None,
                    help="the env's seed (default: the run's final-evaluation seed, its seed + 10000)")

@@ -40,13 +40,12 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, OneHot
 
 from .algorithms import make_ppo_learner, make_q_learner
-from .energy import EnergyMeter
 from .errors import ConfigError, NonFiniteError
 from .modules import IS_INIT
 from .modules.diagnostics import find_cores, spiking_stats
 from .training.builders import build_env, build_model, env_factory, resolve_backbone, resolve_device
 from .training.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
-from .training.evaluate import evaluate, video_recorder
+from .training.evaluate import EVAL_SEED_OFFSET, metered_evaluation, video_recorder
 from .training.faults import pause_point
 from .training.metrics import MetricsCSV, plot_learning_curve, truncate_logger_files
 from .training.resume import check_same_config, resumed_config
@@ -202,16 +201,13 @@ def metrics_row(counters: dict, updates: int, window: dict[str, list], data) -> 
 
 def final_evaluation(cfg: DictConfig, learner, counters: dict, run_dir: Path) -> dict:
     """Deterministic episodes of the final policy on a fresh env, with the energy they cost."""
-    eval_env = build_env(cfg.env, cfg.seed + 10_000, 1, bool(cfg.algo.get("continuous", False)))
-    with EnergyMeter(learner.eval_policy) as meter, \
-            video_recorder(cfg, eval_env, learner.eval_policy, run_dir) as recorder:  # eval.video: videos/
+    eval_env = build_env(cfg.env, cfg.seed + EVAL_SEED_OFFSET, 1, bool(cfg.algo.get("continuous", False)))
+    with video_recorder(cfg, eval_env, learner.eval_policy, run_dir) as recorder:  # eval.video: videos/
         pause_point("evaluation", counters["frames"])
-        result = evaluate(eval_env, learner.eval_policy, cfg.eval.episodes, cfg.eval.max_steps, recorder=recorder)
-    result["energy"] = meter.summary()
-    result["energy"]["energy_uj_per_episode"] = (result["energy"]["energy_pj_per_decision"] * 1e-6
-                                                 * result["energy"]["decisions"] / max(result["episodes"], 1))
-    if meter.membranes():
-        write_torch(run_dir / "membranes.pt", meter.membranes())
+        result, membranes = metered_evaluation(eval_env, learner.eval_policy, cfg.eval.episodes,
+                                               cfg.eval.max_steps, recorder=recorder)
+    if membranes:
+        write_torch(run_dir / "membranes.pt", membranes)
     result.update(frames=counters["frames"], algo=cfg.algo.name, model=cfg.model.family, env=cfg.env.label,
                   seed=cfg.seed, wall_time=counters["wall_time"])
     return result

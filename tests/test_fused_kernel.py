@@ -296,30 +296,17 @@ def test_acting_step_with_event_synapses_matches_the_dense_step(family, opts):
 
 
 # ------------------------------------------------------------------ one-node training step
-TRAIN_FAMILIES = [("qann", {}), ("osfd_fixed", {"tau": 0.7}), ("osfd", {}), ("osfd", {"tau_per_channel": True}),
-                  ("osfd", {"beta": 2.0, "threshold": 0.6, "surrogate": "sigmoid"}), ("osfd", {"detach_reset": True})]
-
-
-@pytest.mark.parametrize("family, opts", TRAIN_FAMILIES,
-                         ids=[f"{f}-{'-'.join(o) or 'default'}" for f, o in TRAIN_FAMILIES])
-@pytest.mark.parametrize("layout", ["step", "sequence-T1", "sequence-T3"])
-def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, opts, layout, monkeypatch):
-    """With autograd the core's step is one node (C++ forward and backward); outputs, next states and
-    the gradients of every weight, bias, input and carried state equal the per-layer autograd path."""
-    from tensordict import TensorDict
+def _assert_one_node_equals_layer_by_layer(core, td, recurrent: bool, monkeypatch, grad_atol: float) -> None:
+    """With autograd ``core``'s step runs as one node (C++ forward and backward): outputs and next states
+    bit-equal, and the gradients of every weight, bias, input and carried state close, to the per-layer
+    autograd path."""
     from torchrl.modules import set_recurrent_mode
 
-    core = _lively_core(family, opts, 14)
-    batch = [6] if layout == "step" else [2, 1] if layout == "sequence-T1" else [2, 3]
-    td = TensorDict({"observation": torch.randn(*batch, 10).requires_grad_(),
-                     "is_init": torch.rand(*batch, 1) < 0.3}, batch)
-    for k in core.state_keys:
-        td[k] = torch.randn(*batch, *core._state_shapes[k]).requires_grad_()
     inputs = [td["observation"], *[td[k] for k in core.state_keys]]
 
     def run(one_node: bool):
         core.zero_grad()
-        with contextlib.nullcontext() if one_node else _layer_by_layer(core), set_recurrent_mode(layout != "step"):
+        with contextlib.nullcontext() if one_node else _layer_by_layer(core), set_recurrent_mode(recurrent):
             out = core(td.clone(False))
         nexts = [out["next", k] for k in core.state_keys]
         loss = (out[core.out_key] ** 2).sum() + sum((t * torch.linspace(-1, 1, t.shape[-1])).sum() for t in nexts
@@ -340,7 +327,28 @@ def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, op
         if b is None:
             assert a is None or not a.any()
         else:
-            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=grad_atol)
+
+
+TRAIN_FAMILIES = [("qann", {}), ("osfd_fixed", {"tau": 0.7}), ("osfd", {}), ("osfd", {"tau_per_channel": True}),
+                  ("osfd", {"beta": 2.0, "threshold": 0.6, "surrogate": "sigmoid"}), ("osfd", {"detach_reset": True})]
+
+
+@pytest.mark.parametrize("family, opts", TRAIN_FAMILIES,
+                         ids=[f"{f}-{'-'.join(o) or 'default'}" for f, o in TRAIN_FAMILIES])
+@pytest.mark.parametrize("layout", ["step", "sequence-T1", "sequence-T3"])
+def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, opts, layout, monkeypatch):
+    """With autograd the core's step is one node (C++ forward and backward); outputs, next states and
+    the gradients of every weight, bias, input and carried state equal the per-layer autograd path."""
+    from tensordict import TensorDict
+
+    core = _lively_core(family, opts, 14)
+    batch = [6] if layout == "step" else [2, 1] if layout == "sequence-T1" else [2, 3]
+    td = TensorDict({"observation": torch.randn(*batch, 10).requires_grad_(),
+                     "is_init": torch.rand(*batch, 1) < 0.3}, batch)
+    for k in core.state_keys:
+        td[k] = torch.randn(*batch, *core._state_shapes[k]).requires_grad_()
+    _assert_one_node_equals_layer_by_layer(core, td, layout != "step", monkeypatch, grad_atol=1e-6)
 
 
 @pytest.mark.parametrize("grad", [False, True], ids=["acting", "training"])
@@ -485,36 +493,10 @@ def test_conv_cores_train_in_one_node_equal_to_the_layer_by_layer_autograd(backb
     """With autograd a conv core's step is one node (at::conv2d forward, convolution_backward in C++):
     outputs, next states and the gradients of every weight, bias, input and carried state equal the
     per-layer autograd path."""
-    from torchrl.modules import set_recurrent_mode
 
     batch = [5] if layout == "step" else [2, 1] if layout == "sequence-T1" else [2, 3]
     core, td = _conv_case(backbone, shape, family, opts, batch)
-    inputs = [td["observation"], *[td[k] for k in core.state_keys]]
-
-    def run(one_node: bool):
-        core.zero_grad()
-        with contextlib.nullcontext() if one_node else _layer_by_layer(core), set_recurrent_mode(layout != "step"):
-            out = core(td.clone(False))
-        nexts = [out["next", k] for k in core.state_keys]
-        loss = (out[core.out_key] ** 2).sum() + sum((t * torch.linspace(-1, 1, t.shape[-1])).sum() for t in nexts
-                                                     if t.requires_grad)
-        grads = torch.autograd.grad(loss, [*core.parameters(), *inputs], allow_unused=True)
-        return [out[core.out_key].detach(), *[t.detach() for t in nexts]], grads
-
-    calls = []
-    monkeypatch.setattr(B, "_EXT", _Spy(B.kernel(), calls))
-    fused_out, fused_grads = run(True)
-    assert "stack_forward" in calls and "stack_backward" in calls and "lif_forward" not in calls
-    calls.clear()
-    layered_out, layered_grads = run(False)
-    assert "stack_forward" not in calls and "lif_forward" in calls
-    for a, b in zip(fused_out, layered_out):
-        torch.testing.assert_close(a, b, rtol=0, atol=0)
-    for a, b in zip(fused_grads, layered_grads):
-        if b is None:
-            assert a is None or not a.any()
-        else:
-            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+    _assert_one_node_equals_layer_by_layer(core, td, layout != "step", monkeypatch, grad_atol=1e-5)
 
 
 def test_synapses_the_kernel_cannot_run_keep_the_layer_path():

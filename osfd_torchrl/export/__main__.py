@@ -25,33 +25,10 @@ import json
 import sys
 from pathlib import Path
 
+from ..cli import OneLineParser, checked, positive_int
 from ..errors import ConfigError
 
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, not the usage block
-        print(f"error: {message} (see python -m osfd_torchrl.export --help)", file=sys.stderr)
-        sys.exit(2)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1 or str(value) != text.strip():
-        raise argparse.ArgumentTypeError(f"{text!r}: an integer >= 1")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = 0.0
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r}: a number > 0")
-    return value
+_positive_float = checked(float, lambda v: 0 < v < float("inf"), "a number > 0")
 
 
 def _readers(text: str) -> list[str]:
@@ -66,16 +43,16 @@ def _readers(text: str) -> list[str]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m osfd_torchrl.export", description=__doc__,
+    p = OneLineParser(prog="python -m osfd_torchrl.export", description=__doc__,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a training run's directory")
     p.add_argument("--out", type=Path, default=None, help="the NIR file to write (default: RUN_DIR/policy.nir)")
     p.add_argument("--freeze-tau", action="store_true",
                    help="osfd only: export the adaptive leak frozen at each layer's mean tau over --episodes "
                         "evaluation episodes (an approximation; its action agreement is reported)")
-    p.add_argument("--episodes", type=_positive_int, default=20,
+    p.add_argument("--episodes", type=positive_int, default=20,
                    help="evaluation episodes for --freeze-tau (default 20, the run's evaluation protocol)")
-    p.add_argument("--max-steps", type=_positive_int, default=None,
+    p.add_argument("--max-steps", type=positive_int, default=None,
                    help="decisions per episode at most for --freeze-tau (default: the env's limit)")
     p.add_argument("--dt", type=_positive_float, default=None,
                    help="the Euler step the graph is written for (default 1e-4, what snnTorch 1.0 fixes)")
@@ -84,13 +61,14 @@ def parser() -> argparse.ArgumentParser:
                         "lif (NIR's plain LIF; snnTorch reads it, Norse does not)")
     p.add_argument("--verify", type=_readers, default=None, metavar="READERS",
                    help="comma-separated readers to run the file in: snntorch, norse, osfd_torchrl")
-    p.add_argument("--steps", type=_positive_int, default=200, help="recorded steps for --verify (default 200)")
+    p.add_argument("--steps", type=positive_int, default=200, help="recorded steps for --verify (default 200)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     return p
 
 
 def run(args: argparse.Namespace) -> dict:
     from . import DEFAULT_DT, find_core, read_nir, to_nir, write_nir
+    from .mapping import chain
 
     dt = DEFAULT_DT if args.dt is None else args.dt
     graph = to_nir(args.run_dir, freeze_tau=bool(args.freeze_tau), dt=dt, neuron=args.neuron,
@@ -99,7 +77,7 @@ def run(args: argparse.Namespace) -> dict:
     write_nir(graph, out)  # reads it back and compares
     meta = graph.metadata
     result = {"path": str(out), "family": str(meta["family"]), "exact": bool(meta["exact"]),
-              "nodes": [f"{name}:{type(graph.nodes[name]).__name__}" for name in _order(graph)],
+              "nodes": [f"{name}:{type(graph.nodes[name]).__name__}" for name in chain(graph)],
               "dt": float(meta["dt"]), "tau": [float(t) for t in meta["tau"]], "round_trip": "identical"}
     if "freeze_tau" in meta:
         result["freeze_tau"] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in meta["freeze_tau"].items()}
@@ -116,12 +94,6 @@ def run(args: argparse.Namespace) -> dict:
         result["verify"] = verify(graph, core, obs, init, args.verify, reference=reference)
         result["verify_against"] = "the frozen graph (GraphRunner)" if core.adaptive else "the policy"
     return result
-
-
-def _order(graph) -> list[str]:
-    from .mapping import chain
-
-    return chain(graph)
 
 
 def summary(result: dict) -> str:

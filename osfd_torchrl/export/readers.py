@@ -38,7 +38,7 @@ import torch
 
 from ..errors import ConfigError
 from .mapping import DEFAULT_DT, chain, neuron_names
-from .simulate import GraphRunner, torch_flatten_dims
+from .simulate import DecisionProtocol, GraphRunner, torch_flatten_dims
 
 READERS = ("snntorch", "norse")
 SNNTORCH_DT = 1e-4  # snntorch/import_nir.py: dt = 1e-4 for every LIF and CubaLIF node
@@ -57,14 +57,13 @@ def available_readers() -> dict[str, str]:
     return {name: version(name) for name in READERS if importlib.util.find_spec(name) is not None}
 
 
-class _Reader:
+class _Reader(DecisionProtocol):
     name = ""
 
     def __init__(self, graph) -> None:
         meta = graph.metadata
         self.dt = float(meta.get("dt", DEFAULT_DT))
-        self.time_steps = int(meta.get("time_steps", 1))
-        self.reset_every_decision = bool(meta.get("reset_every_decision", False))
+        self._read_protocol(meta)
         self.neurons = neuron_names(graph)
         self.flattens = [n for n in chain(graph) if type(graph.nodes[n]).__name__ == "Flatten"]
         for n in self.neurons:
@@ -80,21 +79,9 @@ class _Reader:
             mod = getattr(net, name)
             mod.start_dim, mod.end_dim = torch_flatten_dims(int(mod.start_dim), int(mod.end_dim))
 
-    def reset(self) -> None:
-        raise NotImplementedError
-
-    def step(self, x: torch.Tensor) -> torch.Tensor:
-        raise NotImplementedError
-
     @torch.no_grad()
     def decide(self, x: torch.Tensor) -> torch.Tensor:
-        if self.reset_every_decision:
-            self.reset()
-        acc = None
-        for _ in range(self.time_steps):
-            out = self.step(x)
-            acc = out if acc is None else acc + out
-        return acc if self.time_steps == 1 else acc / self.time_steps
+        return super().decide(x)
 
 
 class SnnTorchReader(_Reader):

@@ -25,7 +25,33 @@ def torch_flatten_dims(start_dim: int, end_dim: int) -> tuple[int, int]:
     return (start_dim + 1 if start_dim >= 0 else start_dim), (end_dim + 1 if end_dim >= 0 else end_dim)
 
 
-class GraphRunner:
+class DecisionProtocol:
+    """A graph's decision over a per-step ``step(x)``: ``metadata["time_steps"]`` steps on the same
+    input, the outputs averaged, from a fresh state (``reset()``) where ``metadata["reset_every_decision"]``.
+    ``GraphRunner`` and every reader adapter run decisions this one way."""
+
+    def _read_protocol(self, meta) -> None:
+        self.time_steps = int(meta.get("time_steps", 1))
+        self.reset_every_decision = bool(meta.get("reset_every_decision", False))
+
+    def reset(self) -> None:
+        raise NotImplementedError
+
+    def step(self, x: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def decide(self, x: torch.Tensor) -> torch.Tensor:
+        """One decision (the graph's protocol): the output, e.g. the Q-values ``[N, A]``."""
+        if self.reset_every_decision:
+            self.reset()
+        acc = None
+        for _ in range(self.time_steps):
+            out = self.step(x)
+            acc = out if acc is None else acc + out
+        return acc if self.time_steps == 1 else acc / self.time_steps
+
+
+class GraphRunner(DecisionProtocol):
     """One decision at a time on a batch ``[N, *input]``; the neuron state is kept between calls.
 
     Per neuron node (``CubaLIF`` or ``LIF``): ``I_t = syn_keep * I_{t-1} + syn_gain * x_t``,
@@ -39,8 +65,7 @@ class GraphRunner:
     def __init__(self, graph, dtype: torch.dtype = torch.float32) -> None:
         meta = graph.metadata
         self.dt = float(meta.get("dt", DEFAULT_DT))
-        self.time_steps = int(meta.get("time_steps", 1))
-        self.reset_every_decision = bool(meta.get("reset_every_decision", False))
+        self._read_protocol(meta)
         self.dtype = dtype
         self.ops: list[tuple] = []
         self.neurons: list[str] = []
@@ -116,13 +141,3 @@ class GraphRunner:
                 self.membranes[name], self.spikes[name] = v, z
                 h = z
         return h
-
-    def decide(self, x: torch.Tensor) -> torch.Tensor:
-        """One decision (the graph's protocol): the output, e.g. the Q-values ``[N, A]``."""
-        if self.reset_every_decision:
-            self.reset()
-        acc = None
-        for _ in range(self.time_steps):
-            out = self.step(x)
-            acc = out if acc is None else acc + out
-        return acc if self.time_steps == 1 else acc / self.time_steps

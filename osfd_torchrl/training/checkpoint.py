@@ -63,19 +63,39 @@ def set_rng_state(state: dict) -> None:
         torch.cuda.set_rng_state_all(cuda)
 
 
-def safe_load(path: Path) -> dict:
-    """``torch.load(weights_only=True)``; anything else in the file is refused with one line."""
+class CheckpointRefused(Exception):
+    """``load_tensors`` would not or could not read a file: ``pickled`` (it holds more than tensors and
+    plain values: refused unread) or not; ``why``: the one line that says so."""
+
+    def __init__(self, pickled: bool, why: str) -> None:
+        super().__init__(why)
+        self.pickled, self.why = pickled, why
+
+
+def load_tensors(path: Path):
+    """``torch.load(path, map_location="cpu", weights_only=True)`` (a cuda run's file loads anywhere);
+    ``CheckpointRefused`` where the file holds anything else or cannot be read. Callers word the error."""
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)  # a cuda run's file loads anywhere
+        return torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
         lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
         why = next((ln for ln in lines if "GLOBAL" in ln or "Unsupported" in ln), lines[-1] if lines else "")
-        raise ConfigError(f"resume: {path} holds more than tensors and plain values, refused unread "
-                          f"(torch.load weights_only=True: {why}); checkpoints of versions before format "
-                          f"{FORMAT} (pickled RNG state) cannot be resumed") from None
-    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile) as err:
-        raise ConfigError(f"resume: {path} is not a readable checkpoint ({type(err).__name__}: "
-                          f"{str(err).strip().splitlines()[0] if str(err).strip() else ''})") from None
+        raise CheckpointRefused(True, why) from None
+    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile) as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else ""
+        raise CheckpointRefused(False, f"{type(err).__name__}: {first}") from None
+
+
+def safe_load(path: Path) -> dict:
+    """``torch.load(weights_only=True)``; anything else in the file is refused with one line."""
+    try:
+        state = load_tensors(path)
+    except CheckpointRefused as err:
+        if err.pickled:
+            raise ConfigError(f"resume: {path} holds more than tensors and plain values, refused unread "
+                              f"(torch.load weights_only=True: {err.why}); checkpoints of versions before format "
+                              f"{FORMAT} (pickled RNG state) cannot be resumed") from None
+        raise ConfigError(f"resume: {path} is not a readable checkpoint ({err.why})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         got = state.get("format", 1) if isinstance(state, dict) else type(state).__name__
         raise ConfigError(f"resume: {path} has checkpoint format {got}, this version reads format {FORMAT} "

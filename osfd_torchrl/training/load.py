@@ -22,7 +22,6 @@ results back.
 
 from __future__ import annotations
 
-import pickle
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -34,7 +33,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import ExplorationType, set_exploration_type
 
 from ..errors import ConfigError
-from .checkpoint import CHECKPOINT, FORMAT
+from .checkpoint import CHECKPOINT, FORMAT, CheckpointRefused, load_tensors
 from .evaluate import EVAL_SEED_OFFSET
 
 CONFIG = "config.yaml"
@@ -180,15 +179,12 @@ def read_checkpoint(path: Path) -> dict:
     if not zipfile.is_zipfile(path):  # torch.save writes a zip archive; anything else is not read at all
         raise ConfigError(f"{path}: not a readable checkpoint (not the zip archive torch.save writes), refused unread")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as err:
-        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
-        why = next((ln for ln in lines if "GLOBAL" in ln or "Unsupported" in ln), lines[-1] if lines else "")
-        raise ConfigError(f"{path}: holds more than tensors and plain values, refused unread "
-                          f"(torch.load weights_only=True: {why})") from None
-    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile) as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else ""
-        raise ConfigError(f"{path}: not a readable checkpoint ({type(err).__name__}: {first})") from None
+        state = load_tensors(path)
+    except CheckpointRefused as err:
+        if err.pickled:
+            raise ConfigError(f"{path}: holds more than tensors and plain values, refused unread "
+                              f"(torch.load weights_only=True: {err.why})") from None
+        raise ConfigError(f"{path}: not a readable checkpoint ({err.why})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         got = state.get("format", "none") if isinstance(state, dict) else type(state).__name__
         raise ConfigError(f"{path}: checkpoint format {got}, this version reads format {FORMAT}")
