@@ -1,32 +1,68 @@
-"""The reproduction study (``make reproduce``): the paper's tables re-run at a CPU-sized budget.
+"""The reproduction study (``make reproduce``), finished in parts: the paper's tables re-run run by run.
 
-Runs the Hydra sweeps under ``conf/reproduce/`` one after the other (joblib launcher, ``--jobs`` runs at a
-time), then builds the report (``python -m osfd_torchrl.report``) and the side-by-side comparison with the
-paper's numbers (``comparison.md``) into ``--out``. A sweep whose runs have all finished is skipped, so an
-interrupted study continues where it stopped (an unfinished sweep is re-run whole).
+Each sweep config under ``conf/reproduce/`` is a product of Hydra overrides (``env: a,b``, ``seed: range(5)``);
+it expands into runs, each named by its overrides (``env=u_shape,model=osfd,seed=0``, Hydra's
+``override_dirname``). A run trains in a scratch directory (``--work``, default ``multirun/reproduce/``; it
+checkpoints, so a killed run resumes there) and, once it has finished, its small files (``config.yaml``,
+``run.json``, ``metrics.csv``, ``eval_curve.csv``, ``eval.json``; not checkpoints, buffers or membranes) are
+copied under ``--runs`` (default ``benchmarks/results/reproduction/runs/<sweep>/<run>/``), which is committed.
+A run whose files are there is done: the next call runs only what is missing, seed by seed across the
+selected sweeps (so a part cut short leaves every cell with as many seeds as the others), until
+``--max-hours`` has passed (no run starts after it; running ones finish). Then the report is rebuilt from
+everything under ``--runs`` (``python -m osfd_torchrl.report``, ``comparison.md``) and ``progress.md``
+lists every cell's finished seeds against the plan.
+
+Every committed run re-runs alone from the ``command`` in its ``run.json``.
 
 Usage:
-    python benchmarks/reproduce.py                          # the study as committed (5 seeds, ~2 h on 2 cores)
-    python benchmarks/reproduce.py --seeds 10 --launcher slurm --jobs 64 hydra.launcher.partition=cpu
-    python benchmarks/reproduce.py --only maze_dqn,maze_tau --report-only
-Extra ``key=value`` arguments are passed to every sweep (Hydra overrides).
+    python benchmarks/reproduce.py --max-hours 2                # the next ~2 h part of the study
+    python benchmarks/reproduce.py --only maze_dqn --jobs 2     # one sweep
+    python benchmarks/reproduce.py --report-only                # rebuild the report from committed runs
+    python benchmarks/reproduce.py --launcher submitit_slurm hydra.launcher.partition=cpu --jobs 64
+Extra ``key=value`` arguments are passed to every run (Hydra overrides) and become part of its command: a
+committed run made with other overrides is not taken as done (name another ``--runs`` for such a study).
 """
 
 from __future__ import annotations
 
 import argparse
-import re
+import json
 import shutil
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-# Most informative first: if the study is cut short, the headline tables are complete.
-SWEEPS = ("maze_dqn", "pacman_radius", "maze_tau", "ppo", "pacman_noise", "pacman_small", "pacman_tau", "dmlab_ppo")
+# Most informative first: a seed of every headline cell is done before the next seed starts anywhere.
+SWEEPS = ("maze_dqn", "pacman_dqn", "maze_tau", "pacman_tau", "ppo", "maze_radius", "pacman_radius",
+          "pacman_noise", "dmlab_ppo")
+KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
+TRAIN = "python -m osfd_torchrl.train"
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    sweep: str
+    overrides: tuple[str, ...]  # the cell's and the seed's, in the sweep's order
+    extra: tuple[str, ...] = ()  # passed to every run (the command line's key=value arguments)
+
+    @property
+    def name(self) -> str:
+        """Hydra's ``override_dirname``: the overrides sorted by key, ``,``-joined."""
+        return ",".join(sorted(self.overrides))
+
+    @property
+    def seed(self) -> int:
+        return int(next(o for o in self.overrides if o.startswith("seed=")).split("=", 1)[1])
+
+    @property
+    def command(self) -> str:
+        """What ``run.json`` records: the command that re-runs this run alone."""
+        return " ".join([TRAIN, f"+reproduce={self.sweep}", *self.overrides, *self.extra])
 
 
 def sweep_params(name: str) -> dict[str, str]:
@@ -38,70 +74,181 @@ def sweep_params(name: str) -> dict[str, str]:
     return {k: str(v) for k, v in yaml.safe_load(path.read_text())["hydra"]["sweeper"]["params"].items()}
 
 
-def expected_runs(params: dict[str, str]) -> int:
-    """Number of jobs of a basic-sweeper product: ``range(n)`` counts n, ``a,b,c`` counts 3."""
-    total = 1
-    for value in params.values():
-        m = re.fullmatch(r"range\((\d+)\)", value.strip())
-        total *= int(m.group(1)) if m else len(value.split(","))
-    return total
+def expand(params: dict[str, str]) -> list[tuple[str, ...]]:
+    """The runs of a basic-sweeper product, as Hydra's own parser and sweeper expand them."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+    return [tuple(run) for run in BasicSweeper.split_arguments(parsed, None)[0]]
 
 
-def finished_runs(sweep_dir: Path) -> int:
-    return sum(1 for _ in sweep_dir.glob("*/eval.json"))
+def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = ()) -> list[PlannedRun]:
+    """Every run of the named sweeps, seed-major: all cells' seed 0, then seed 1, ..."""
+    runs = []
+    for name in names:
+        params = sweep_params(name)
+        if "seed" not in params:
+            raise SystemExit(f"error: conf/reproduce/{name}.yaml sweeps no seed (a cell needs seeds)")
+        if seeds is not None:
+            params["seed"] = f"range({seeds})"
+        runs += [PlannedRun(name, o, extra) for o in expand(params)]
+    return sorted(runs, key=lambda r: r.seed)  # stable: within a seed, sweep and cell order as listed
 
 
-def run_sweep(name: str, sweep_dir: Path, args: argparse.Namespace) -> None:
-    params = sweep_params(name)
-    overrides = list(args.overrides)
-    if args.seeds is not None:
-        params["seed"] = f"range({args.seeds})"
-        overrides.append(f"seed=range({args.seeds})")
-    want = expected_runs(params)
-    if sweep_dir.exists() and finished_runs(sweep_dir) >= want:
-        print(f"[reproduce] {name}: {want} runs already finished in {sweep_dir}, skipped", flush=True)
-        return
-    if sweep_dir.exists():  # interrupted: Hydra cannot skip finished jobs, so the sweep starts over
-        shutil.rmtree(sweep_dir)
-    launcher = ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"] if args.launcher == "joblib" else \
-        [f"hydra/launcher={args.launcher}"]
-    cmd = [sys.executable, "-m", "osfd_torchrl.train", "-m", f"+reproduce={name}", *launcher,
-           f"hydra.sweep.dir={sweep_dir}", *overrides]
-    print(f"[reproduce] {name}: {want} runs: {' '.join(cmd[1:])}", flush=True)
+def is_done(run: PlannedRun, runs_dir: Path) -> bool:
+    """Its committed files are there and were made by this run's command."""
+    path = runs_dir / run.sweep / run.name
+    if not all((path / f).exists() for f in ("config.yaml", "run.json", "eval.json")):
+        return False
+    try:
+        recorded = json.loads((path / "run.json").read_text()).get("command")
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+        recorded = None
+    if recorded != run.command:
+        print(f"[reproduce] {path}: made by `{recorded}`, not `{run.command}`: not taken as done "
+              "(move it away, or name another --runs)", flush=True)
+        return False
+    return True
+
+
+def publish(work: Path, target: Path) -> None:
+    """Copy a finished run's small files to ``target`` whole: into a temp dir, then one rename."""
+    tmp = target.with_name(target.name + ".incoming")
+    if tmp.exists():
+        shutil.rmtree(tmp)  # our own half-copied temp from a killed call
+    tmp.mkdir(parents=True)
+    for f in KEEP:
+        if (work / f).exists():
+            shutil.copy2(work / f, tmp / f)
+    if target.exists():  # an older copy made by another command (is_done said so): kept beside, not lost
+        target.rename(target.with_name(f"{target.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}"))
+    tmp.rename(target)
+
+
+def _quoted(path: Path) -> str:
+    """A path as a Hydra override value: quoted, since run names hold ``=`` and ``,``."""
+    text = str(path)
+    if "'" in text or "\\" in text:
+        raise SystemExit(f"error: {text}: a work or runs path may not contain ' or \\ (Hydra override quoting)")
+    return f"'{text}'"
+
+
+def train_command(run: PlannedRun, work: Path, launcher: str | None) -> list[str]:
+    """A fresh run in ``work``, or its resume from the checkpoint a killed earlier call left there."""
+    if (work / "checkpoint.pt").exists():
+        return [sys.executable, "-m", "osfd_torchrl.train", f"resume={_quoted(work)}"]
+    if work.exists():  # killed before its first checkpoint: set aside (never deleted), start over
+        work.rename(work.with_name(f"{work.name}.killed-{time.strftime('%Y%m%d-%H%M%S')}"))
+    cmd = [sys.executable, "-m", "osfd_torchrl.train", f"+reproduce={run.sweep}", *run.overrides, *run.extra]
+    if launcher is None:
+        return cmd + [f"hydra.run.dir={_quoted(work)}"]
+    return cmd[:3] + ["-m", f"hydra/launcher={launcher}", f"hydra.sweep.dir={_quoted(work.parent)}",
+                      f"hydra.sweep.subdir={_quoted(Path(work.name))}", *cmd[3:]]
+
+
+def run_all(todo: list[PlannedRun], args: argparse.Namespace) -> list[PlannedRun]:
+    """Run ``todo``, ``args.jobs`` at a time, until done or ``args.max_hours`` has passed; returns what
+    was not started. A failed run is named and left in its work dir; the others go on."""
+    work_root, runs_dir = Path(args.work), Path(args.runs)
+    deadline = time.time() + args.max_hours * 3600 if args.max_hours else None
+    queue, active, failed = list(todo), [], []
     start = time.time()
-    subprocess.run(cmd, cwd=ROOT, check=True)
-    print(f"[reproduce] {name}: done in {(time.time() - start) / 60:.1f} min, "
-          f"{finished_runs(sweep_dir)}/{want} runs finished", flush=True)
+    while queue or active:
+        while queue and len(active) < args.jobs and (deadline is None or time.time() < deadline):
+            run = queue.pop(0)
+            work = work_root / run.sweep / run.name
+            cmd = train_command(run, work, None if args.launcher == "local" else args.launcher)
+            work.parent.mkdir(parents=True, exist_ok=True)
+            log = open(work.parent / f"{run.name}.log", "a")
+            print(f"[reproduce] start {run.sweep}/{run.name}", flush=True)
+            active.append((run, work, subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log))
+        if deadline is not None and time.time() >= deadline and not active:
+            break
+        time.sleep(0.5)
+        for item in list(active):
+            run, work, proc, log = item
+            if proc.poll() is None:
+                continue
+            active.remove(item)
+            log.close()
+            if proc.returncode == 0 and (work / "eval.json").exists():
+                publish(work, runs_dir / run.sweep / run.name)
+                print(f"[reproduce] done {run.sweep}/{run.name} ({(time.time() - start) / 60:.1f} min in)", flush=True)
+            else:
+                failed.append(run)
+                print(f"[reproduce] FAILED {run.sweep}/{run.name} (exit {proc.returncode}; "
+                      f"log: {work.parent / (run.name + '.log')})", flush=True)
+    if failed:
+        print(f"[reproduce] {len(failed)} runs failed: " + ", ".join(f"{r.sweep}/{r.name}" for r in failed), flush=True)
+    return queue
 
 
-def main() -> None:
+def progress_markdown(planned: list[PlannedRun], runs_dir: Path) -> str:
+    """Per sweep and cell: seeds finished of seeds planned; cells short of their plan are marked."""
+    cells: dict[tuple[str, str], list[bool]] = {}
+    for run in planned:
+        cell = ",".join(sorted(o for o in run.overrides if not o.startswith("seed=")))
+        cells.setdefault((run.sweep, cell), []).append(is_done(run, runs_dir))
+    done = sum(sum(v) for v in cells.values())
+    lines = ["# Reproduction study: progress", "",
+             f"{done} of {len(planned)} planned runs finished and committed under `{_shown(runs_dir)}`; "
+             "a cell marked *incomplete* has fewer seeds than planned (its tables use the seeds it has).", "",
+             "| sweep | cell | seeds finished | status |", "|---|---|---|---|"]
+    for (sweep, cell), flags in cells.items():
+        status = "complete" if all(flags) else "*incomplete*" if any(flags) else "*not run*"
+        lines.append(f"| {sweep} | {cell} | {sum(flags)}/{len(flags)} | {status} |")
+    return "\n".join(lines) + "\n"
+
+
+def _shown(path: Path) -> str:
+    path = path.resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default=str(ROOT / "multirun" / "reproduce"), help="sweep directories go here")
+    parser.add_argument("--runs", default=str(ROOT / "benchmarks" / "results" / "reproduction" / "runs"),
+                        help="finished runs' small files (committed)")
+    parser.add_argument("--work", default=str(ROOT / "multirun" / "reproduce"), help="runs train here")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "reproduction"))
     parser.add_argument("--only", default=",".join(SWEEPS), help="comma-separated sweeps (default: all)")
-    parser.add_argument("--jobs", type=int, default=2, help="runs at a time (joblib launcher)")
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per cell (default: the configs' 5)")
-    parser.add_argument("--launcher", default="joblib", help="joblib | slurm | submitit_local")
+    parser.add_argument("--jobs", type=int, default=2, help="runs at a time")
+    parser.add_argument("--seeds", type=int, default=None, help="seeds per cell (default: the configs' own)")
+    parser.add_argument("--max-hours", type=float, default=None, help="start no run after this many hours")
+    parser.add_argument("--launcher", default="local", help="local, or a Hydra launcher (submitit_slurm, ...)")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from finished runs")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every sweep")
-    args = parser.parse_args()
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every run")
+    args = parser.parse_args(argv)
     if args.jobs < 1:
         raise SystemExit(f"error: --jobs must be >= 1, got {args.jobs}")
+    if args.seeds is not None and args.seeds < 1:
+        raise SystemExit(f"error: --seeds must be >= 1, got {args.seeds}")
+    if args.max_hours is not None and args.max_hours <= 0:
+        raise SystemExit(f"error: --max-hours must be > 0, got {args.max_hours}")
     names = [n.strip() for n in args.only.split(",") if n.strip()]
-    for name in names:
-        sweep_params(name)  # fail on a typo before hours of compute
-    runs = Path(args.runs)
+    planned = plan(names, args.seeds, tuple(args.overrides))  # a typo fails here, before hours of compute
+    runs_dir = Path(args.runs)
     if not args.report_only:
-        start = time.time()
-        for name in names:
-            run_sweep(name, runs / name, args)
-        print(f"[reproduce] all sweeps done in {(time.time() - start) / 60:.1f} min", flush=True)
-    shown = runs.resolve().relative_to(ROOT) if runs.resolve().is_relative_to(ROOT) else runs  # the report names it
-    subprocess.run([sys.executable, "-m", "osfd_torchrl.report", str(shown), "--out", args.out], cwd=ROOT, check=True)
+        todo = [r for r in planned if not is_done(r, runs_dir)]
+        print(f"[reproduce] {len(planned) - len(todo)} of {len(planned)} runs done; {len(todo)} to run", flush=True)
+        left = run_all(todo, args)
+        if left:
+            print(f"[reproduce] --max-hours {args.max_hours} reached: {len(left)} runs left for the next part",
+                  flush=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    all_planned = plan(list(SWEEPS), args.seeds, tuple(args.overrides))
+    (out / "progress.md").write_text(progress_markdown(all_planned, runs_dir))
+    if not runs_dir.exists() or not any(runs_dir.rglob("eval.json")):
+        print(f"[reproduce] no finished run under {runs_dir}: no report", flush=True)
+        return
+    subprocess.run([sys.executable, "-m", "osfd_torchrl.report", _shown(runs_dir), "--out", str(out)],
+                   cwd=ROOT, check=True)
     from osfd_torchrl.report.paper import write_comparison
 
-    path = write_comparison(runs, Path(args.out))
-    print(f"[reproduce] comparison with the paper: {path}")
+    path = write_comparison(runs_dir, out)
+    print(f"[reproduce] progress: {out / 'progress.md'}; comparison with the paper: {path}")
 
 
 if __name__ == "__main__":

@@ -30,6 +30,8 @@ checkpoint:
   replay_buffer: false       # also save the replay buffer
 eval:
   episodes: 20               # final deterministic evaluation of the last policy
+  interval: 0                # frames between evaluations during training, into eval_curve.csv (0: none)
+  curve_episodes: 5          # deterministic episodes per point of that curve
   max_steps: null            # per-episode cap (null: the env's own limit)
   video: false               # true: one GIF per evaluation episode in <run>/videos/ (maze, pacman, dmlab)
 

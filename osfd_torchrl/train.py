@@ -5,6 +5,7 @@ Read top to bottom: config (checked whole first, ``training/validate.py``) -> en
 evaluation -> files in the run directory:
 ``config.yaml``, ``run.json`` (commit, command, config-group choices), ``metrics.csv``,
 ``checkpoint.pt`` (and ``replay_buffer.<frames>.<token>.pt`` with ``checkpoint.replay_buffer=true``),
+``eval_curve.csv`` (``eval.interval`` > 0: the greedy policy evaluated every that many frames, from frame 0),
 ``eval.json`` (with the energy of the evaluation episodes), ``membranes.pt`` and
 ``membranes_training.pt`` (spiking models), ``learning_curve.png``, ``logs/`` (the logger's scalars),
 ``videos/`` (``eval.video=true``: one video per evaluation episode);
@@ -45,9 +46,9 @@ from .modules import IS_INIT
 from .modules.diagnostics import find_cores, spiking_stats
 from .training.builders import build_env, build_model, env_factory, resolve_backbone, resolve_device
 from .training.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
-from .training.evaluate import EVAL_SEED_OFFSET, metered_evaluation, video_recorder
+from .training.evaluate import CURVE_SEED_OFFSET, EVAL_SEED_OFFSET, evaluate, metered_evaluation, video_recorder
 from .training.faults import pause_point
-from .training.metrics import MetricsCSV, plot_learning_curve, truncate_logger_files
+from .training.metrics import CURVE_COLUMNS, MetricsCSV, plot_learning_curve, truncate_logger_files
 from .training.resume import check_same_config, resumed_config
 from .training.run_dir import RunLock, check_fresh, remove_stale_temps, write_text, write_torch
 from .training.validate import validate_config
@@ -199,6 +200,17 @@ def metrics_row(counters: dict, updates: int, window: dict[str, list], data) -> 
     return row
 
 
+def curve_evaluation(cfg: DictConfig, learner, counters: dict) -> dict[str, float]:
+    """One ``eval_curve.csv`` row: ``eval.curve_episodes`` deterministic episodes of the current policy on
+    a fresh env with the same seed every time (each point starts from the same boards)."""
+    env = build_env(cfg.env, cfg.seed + CURVE_SEED_OFFSET, 1, bool(cfg.algo.get("continuous", False)))
+    result = evaluate(env, learner.eval_policy, int(cfg.eval.curve_episodes), cfg.eval.max_steps)
+    env.close()
+    return {"frames": counters["frames"], "wall_time": round(counters["wall_time"], 2),
+            "episodes": result["episodes"], "mean": result["mean"], "std": result["std"],
+            "success_rate": result.get("success_rate")}
+
+
 def final_evaluation(cfg: DictConfig, learner, counters: dict, run_dir: Path) -> dict:
     """Deterministic episodes of the final policy on a fresh env, with the energy they cost."""
     eval_env = build_env(cfg.env, cfg.seed + EVAL_SEED_OFFSET, 1, bool(cfg.algo.get("continuous", False)))
@@ -250,6 +262,11 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
         if cfg.logger.backend != "csv":
             print(f"warning: logger.backend={cfg.logger.backend} keeps what it logged after frame "
                   f"{counters['frames']} (it cannot be cut back); metrics.csv is the run's record", file=sys.stderr)
+    curve_every = int(cfg.eval.get("interval", 0) or 0)
+    curve = MetricsCSV(run_dir / "eval_curve.csv", [], columns=CURVE_COLUMNS) if curve_every else None
+    if curve is not None and cfg.resume:
+        for line in curve.truncate_after(counters["frames"]):
+            print(f"warning: resume dropped {line}", file=sys.stderr)
     logger = make_logger(cfg, run_dir)
 
     total = int(cfg.total_frames)
@@ -265,6 +282,12 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     next_ckpt = (counters["frames"] // cfg.checkpoint.interval + 1) * cfg.checkpoint.interval \
         if cfg.checkpoint.interval else None
     start = time.time() - counters["wall_time"]
+    next_curve = None
+    if curve is not None:
+        next_curve = (counters["frames"] // curve_every + 1) * curve_every
+        if counters["frames"] == 0:  # the untrained policy: where every curve starts
+            curve.write(curve_evaluation(cfg, learner, counters))
+            start = time.time()
     snapshots: dict[int, dict[str, torch.Tensor]] = {}
     for data in collector:
         if counters["frames"] >= total:
@@ -295,6 +318,12 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
                 bar.set_postfix(ret=f"{row['return_mean']:.3g}", succ=f"{row.get('success_rate', float('nan')):.2f}")
             window = {k: [] for k in window}
             next_log += cfg.logger.log_interval
+        if next_curve is not None and counters["frames"] >= next_curve:
+            counters["wall_time"] = time.time() - start
+            began = time.time()
+            curve.write(curve_evaluation(cfg, learner, counters))
+            start += time.time() - began  # the training's wall time leaves the evaluation out
+            next_curve += curve_every
         if next_ckpt is not None and counters["frames"] >= next_ckpt:
             counters["wall_time"] = time.time() - start
             save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer))

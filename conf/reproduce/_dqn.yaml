@@ -1,10 +1,6 @@
 # @package _global_
-# The shared budget plus DQN's exploration schedule scaled to it.
+# The shared budget plus DQN's exploration schedule scaled to it, as in the first edition.
 defaults:
   - _budget
-collector:
-  num_envs: 1                  # the first edition ran one env per run (before batched collection was the default)
-model:
-  backbone: mlp                # ... and the MLP backbone (before the paper's grid net was the default)
 algo:
-  eps_decay_frames: 2500       # epsilon 1 -> 0.1 over half the budget (paper: 7,500 frames of a far longer run)
+  eps_decay_frames: 25000      # epsilon 1 -> 0.1 over half the budget (paper: 7,500 frames of a far longer run)

@@ -1,5 +1,5 @@
 # @package _global_
-# Paper table 3(b), mediumClassic row: fixed tau 0.1 / 0.5 / 0.9 (adaptive: pacman_radius's model=osfd at r=1).
+# Paper table 3(b), mediumClassic row: fixed tau 0.1 / 0.5 / 0.9 (adaptive: pacman_dqn's model=osfd).
 defaults:
   - _dqn
 hydra:

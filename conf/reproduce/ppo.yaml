@@ -2,9 +2,9 @@
 # Paper table 2, PPO columns: PPO vs OSFD-PPO on Maze-U, Maze-S and Pac-Man mediumClassic (r=1).
 defaults:
   - _budget
-total_frames: 8192             # 16 batches of 8 envs x 64 steps
-model:
-  backbone: mlp                # the first edition's network (before the paper's grid net was the default)
+total_frames: 102400           # 200 batches of 8 envs x 64 steps
+eval:
+  interval: 10240
 hydra:
   sweeper:
     params:

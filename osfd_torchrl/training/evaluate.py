@@ -19,6 +19,7 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.modules.utils import get_primers_from_module
 
 EVAL_SEED_OFFSET = 10_000  # the final evaluation's env is seeded with the run's seed + this
+CURVE_SEED_OFFSET = 20_000  # ... and the evaluations during training (eval.interval) with seed + this
 
 
 def policy_device(policy) -> torch.device | None:

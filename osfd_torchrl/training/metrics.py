@@ -13,19 +13,23 @@ from .run_dir import replace_atomically, write_text
 
 COLUMNS = ["frames", "updates", "episodes", "wall_time", "return_mean", "return_last", "success_rate",
            "episode_length", "loss", "epsilon", "entropy", "clip_fraction"]
+# eval_curve.csv (eval.interval > 0): the greedy policy's evaluation during training; wall_time is the
+# training's own (evaluation time excluded), so a curve's frames and seconds to a threshold read off it
+CURVE_COLUMNS = ["frames", "wall_time", "episodes", "mean", "std", "success_rate"]
 
 
 class MetricsCSV:
-    """Append rows to ``metrics.csv``; the header is fixed by the first row (kept when resuming)."""
+    """Append rows to ``metrics.csv`` (or, with ``columns=CURVE_COLUMNS``, ``eval_curve.csv``); the header
+    is fixed by the first row (kept when resuming)."""
 
-    def __init__(self, path: Path, extra_columns: list[str]) -> None:
+    def __init__(self, path: Path, extra_columns: list[str], columns: list[str] = COLUMNS) -> None:
         self.path = Path(path)
         if self.path.exists() and self.path.stat().st_size:
             self.columns = read_table(self.path).header
             if "frames" not in self.columns:
                 raise ConfigError(f"resume: {self.path} has no metrics header (its first line: {self.columns})")
         else:
-            self.columns = COLUMNS + [c for c in extra_columns if c not in COLUMNS]
+            self.columns = columns + [c for c in extra_columns if c not in columns]
             write_text(self.path, _line(self.columns))
 
     def write(self, row: dict[str, float]) -> None:

@@ -180,6 +180,8 @@ def _run(r: _Reader, device_here: bool = True) -> None:
     r.integer("checkpoint.interval", 0)  # 0: only at the end
     r.flag("checkpoint.replay_buffer")
     r.integer("eval.episodes", 1)
+    r.integer("eval.interval", 0, optional=True)  # 0: no evaluation during training
+    r.integer("eval.curve_episodes", 1, optional=True)
     r.integer("eval.max_steps", 1, null=True)  # null: the env's own limit
     r.flag("eval.video", optional=True)
 

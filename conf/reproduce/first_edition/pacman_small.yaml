@@ -1,7 +1,7 @@
 # @package _global_
 # Paper table 3(a), Pac-Man smallGrid (radius 1).
 defaults:
-  - _dqn
+  - /reproduce/first_edition/_dqn
 hydra:
   sweeper:
     params:
