@@ -69,7 +69,9 @@ bench: install
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
 
-# The reproduction study (issue: paper tables at a CPU-sized budget, ~2 h on 2 cores); report under
-# benchmarks/results/reproduction/. REPRO_ARGS passes options, e.g. REPRO_ARGS="--only maze_dqn".
+# The reproduction study, second edition, run in parts: each call runs the runs not yet committed under
+# benchmarks/results/reproduction/runs/ (REPRO_HOURS at most; no run starts after it), then rebuilds the report
+# there from every committed run. REPRO_ARGS passes more options, e.g. REPRO_ARGS="--only maze_dqn".
+REPRO_HOURS ?= 2
 reproduce: install
-	$(PYTHON) benchmarks/reproduce.py $(REPRO_ARGS)
+	$(PYTHON) benchmarks/reproduce.py --max-hours $(REPRO_HOURS) $(REPRO_ARGS)

@@ -42,6 +42,7 @@ SWEEPS = ("maze_dqn", "pacman_dqn", "maze_tau", "pacman_tau", "ppo", "maze_radiu
           "pacman_noise", "dmlab_ppo")
 KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
 TRAIN = "python -m osfd_torchrl.train"
+EVAL_SEED = 10_000  # seed 0's final-evaluation env (training/evaluate.py EVAL_SEED_OFFSET)
 
 
 @dataclass(frozen=True)
@@ -184,6 +185,58 @@ def run_all(todo: list[PlannedRun], args: argparse.Namespace) -> list[PlannedRun
     return queue
 
 
+RANDOM_EPISODES = 100
+
+
+def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Path]:
+    """``<runs_dir>/random/<env>.json``: a uniform random policy on each env cell that has committed runs,
+    ``episodes`` episodes on the env of the cell's first run as its final evaluation plays it (same
+    config, seed 0's evaluation seed), the report's "above random" reference. Cells that have one are
+    left as they are; returns the files written."""
+    import torch
+
+    from osfd_torchrl.report.collect import ReportError, load_run
+    from osfd_torchrl.training.load import load_env
+
+    first: dict[str, tuple[Path, int | None]] = {}
+    for cfg in sorted(runs_dir.glob("*/*/config.yaml")):
+        if cfg.parent.parent.name == "random" or not (cfg.parent / "eval.json").exists():
+            continue
+        try:
+            run = load_run(cfg.parent)
+            first.setdefault(run.env, (cfg.parent, run.config.get("eval", {}).get("max_steps")))
+        except ReportError:
+            continue  # the report names it
+    written = []
+    for label, (run_dir, cap) in first.items():
+        path = runs_dir / "random" / (label.replace(" ", "_").replace("=", "") + ".json")
+        if path.exists():
+            continue
+        torch.manual_seed(0)  # the random actions come from torch's generator (action_spec.rand)
+        env = load_env(run_dir, seed=EVAL_SEED)
+        returns, successes = [], []
+        with torch.no_grad():
+            for _ in range(episodes):
+                data = env.rollout(cap or 100_000, None, break_when_any_done=True)
+                returns.append(float(data["next", "reward"].sum()))
+                if ("next", "success") in data.keys(True):
+                    successes.append(bool(data["next", "success"].any()))
+        env.close()
+        out = {"env": label, "policy": "uniform random actions", "episodes": episodes, "max_steps": cap,
+               "returns": returns,
+               "seed": EVAL_SEED, "config_from": _shown(run_dir), "command": "python benchmarks/reproduce.py"}
+        if successes:
+            out["successes"] = successes
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".incoming")
+        tmp.write_text(json.dumps(out, indent=1))
+        tmp.rename(path)
+        written.append(path)
+        print(f"[reproduce] random baseline {label}: mean {sum(returns) / len(returns):.3f} over {episodes} "
+              f"episodes -> {_shown(path)}", flush=True)
+    return written
+
+
 def progress_markdown(planned: list[PlannedRun], runs_dir: Path) -> str:
     """Per sweep and cell: seeds finished of seeds planned; cells short of their plan are marked."""
     cells: dict[tuple[str, str], list[bool]] = {}
@@ -217,6 +270,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, default=None, help="seeds per cell (default: the configs' own)")
     parser.add_argument("--max-hours", type=float, default=None, help="start no run after this many hours")
     parser.add_argument("--launcher", default="local", help="local, or a Hydra launcher (submitit_slurm, ...)")
+    parser.add_argument("--random-episodes", type=int, default=RANDOM_EPISODES,
+                        help="episodes of the random-policy baseline per env cell")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from finished runs")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every run")
     args = parser.parse_args(argv)
@@ -224,6 +279,8 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"error: --jobs must be >= 1, got {args.jobs}")
     if args.seeds is not None and args.seeds < 1:
         raise SystemExit(f"error: --seeds must be >= 1, got {args.seeds}")
+    if args.random_episodes < 1:
+        raise SystemExit(f"error: --random-episodes must be >= 1, got {args.random_episodes}")
     if args.max_hours is not None and args.max_hours <= 0:
         raise SystemExit(f"error: --max-hours must be > 0, got {args.max_hours}")
     names = [n.strip() for n in args.only.split(",") if n.strip()]
@@ -243,6 +300,7 @@ def main(argv: list[str] | None = None) -> None:
     if not runs_dir.exists() or not any(runs_dir.rglob("eval.json")):
         print(f"[reproduce] no finished run under {runs_dir}: no report", flush=True)
         return
+    random_baselines(runs_dir, args.random_episodes)
     subprocess.run([sys.executable, "-m", "osfd_torchrl.report", _shown(runs_dir), "--out", str(out)],
                    cwd=ROOT, check=True)
     from osfd_torchrl.report.paper import write_comparison

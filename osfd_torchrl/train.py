@@ -202,10 +202,15 @@ def metrics_row(counters: dict, updates: int, window: dict[str, list], data) -> 
 
 def curve_evaluation(cfg: DictConfig, learner, counters: dict) -> dict[str, float]:
     """One ``eval_curve.csv`` row: ``eval.curve_episodes`` deterministic episodes of the current policy on
-    a fresh env with the same seed every time (each point starts from the same boards)."""
-    env = build_env(cfg.env, cfg.seed + CURVE_SEED_OFFSET, 1, bool(cfg.algo.get("continuous", False)))
-    result = evaluate(env, learner.eval_policy, int(cfg.eval.curve_episodes), cfg.eval.max_steps)
-    env.close()
+    a fresh env with the same seed every time (each point starts from the same boards). The global RNGs
+    are put back afterwards, so a run with the curve trains exactly as one without it."""
+    np_state, py_state = np.random.get_state(), random.getstate()
+    with torch.random.fork_rng(devices=[]):  # training draws the same numbers with or without the curve
+        env = build_env(cfg.env, cfg.seed + CURVE_SEED_OFFSET, 1, bool(cfg.algo.get("continuous", False)))
+        result = evaluate(env, learner.eval_policy, int(cfg.eval.curve_episodes), cfg.eval.max_steps)
+        env.close()
+    np.random.set_state(np_state)
+    random.setstate(py_state)
     return {"frames": counters["frames"], "wall_time": round(counters["wall_time"], 2),
             "episodes": result["episodes"], "mean": result["mean"], "std": result["std"],
             "success_rate": result.get("success_rate")}

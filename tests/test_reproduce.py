@@ -1,31 +1,153 @@
-"""The reproduction study's sweep configs: every sweep composes, and the driver counts its runs right."""
+"""The reproduction study's driver (benchmarks/reproduce.py): every sweep composes, a sweep expands into
+named runs as Hydra's sweeper would, a study finished in parts runs only what is not committed, and a
+driver killed mid-run loses nothing (the run resumes from its checkpoint; committed runs stay as they are)."""
 
+import json
+import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 from test_train import cfg_of
 
-sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
+from osfd_torchrl.training.faults import ENV
+from osfd_torchrl.training.metrics import read_metrics
+
+ROOT = Path(__file__).parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
 import reproduce  # noqa: E402
 
 
 @pytest.mark.parametrize("name", reproduce.SWEEPS)
-def test_every_sweep_composes_with_its_first_cell(name):
-    params = reproduce.sweep_params(name)
-    first = [f"{k}={v.split(',')[0]}" for k, v in params.items() if k != "seed"]
-    cfg = cfg_of(f"+reproduce={name}", *first, "seed=0")
-    assert cfg.eval.episodes == 20 and cfg.total_frames > 0
-    assert params["seed"] == "range(5)"  # at least 5 seeds per cell
-    if cfg.algo.name != "ppo":
-        assert cfg.algo.eps_decay_frames < cfg.total_frames  # exploration ends inside the budget
+def test_every_sweep_composes_with_its_first_run(name):
+    first = reproduce.plan([name])[0]
+    cfg = cfg_of(f"+reproduce={name}", *first.overrides)
+    assert cfg.eval.episodes >= 10 and cfg.eval.interval > 0 and cfg.checkpoint.interval > 0
+    assert reproduce.sweep_params(name)["seed"] == "range(5)"  # at least 5 seeds per cell
+    if cfg.algo.name == "ppo":
+        assert cfg.total_frames >= (100_000 if cfg.env.kind != "dmlab" else 20_000)
+    else:
+        assert cfg.total_frames >= 50_000 and cfg.algo.eps_decay_frames < cfg.total_frames
+        assert cfg.model.backbone == "auto" and cfg.env.backbone == "grid"  # the paper's grid net
 
 
-def test_the_driver_counts_runs_of_a_sweep_product():
-    assert reproduce.expected_runs({"env": "a,b,c", "model": "x,y", "seed": "range(5)"}) == 30
-    assert sum(reproduce.expected_runs(reproduce.sweep_params(n)) for n in reproduce.SWEEPS) >= 300
+def test_a_sweep_expands_into_named_runs_seed_by_seed():
+    runs = reproduce.plan(["maze_tau"])
+    assert len(runs) == 4 * 3 * 5 and len({r.name for r in runs}) == len(runs)
+    assert [r.seed for r in runs[:12]] == [0] * 12  # every cell's first seed before any second one
+    assert runs[0].name == "env=u_shape,model.tau=0.1,model=osfd_fixed,seed=0"  # Hydra's override_dirname
+    assert runs[0].command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
+                               "model.tau=0.1 seed=0")
+    assert len(reproduce.plan(["maze_tau"], seeds=2)) == 24
 
 
 def test_an_unknown_sweep_is_named_with_the_valid_ones():
     with pytest.raises(SystemExit, match="valid sweeps: maze_dqn"):
-        reproduce.sweep_params("maze_dqm")
+        reproduce.plan(["maze_dqm"])
+
+
+@pytest.mark.parametrize("argv, message", [(["--jobs", "0"], "--jobs must be >= 1"),
+                                           (["--max-hours", "-1"], "--max-hours must be > 0"),
+                                           (["--seeds", "0"], "--seeds must be >= 1")])
+def test_bad_driver_options_are_refused_with_what_is_allowed(argv, message, tmp_path):
+    with pytest.raises(SystemExit, match=message):
+        reproduce.main([*argv, "--runs", str(tmp_path / "runs"), "--work", str(tmp_path / "w")])
+
+
+def _plant(runs_dir: Path, run, command: str | None = None) -> Path:
+    path = runs_dir / run.sweep / run.name
+    path.mkdir(parents=True)
+    (path / "config.yaml").write_text("seed: 0\n")
+    (path / "eval.json").write_text('{"mean": 1.0}')
+    (path / "run.json").write_text(json.dumps({"command": command or run.command}))
+    return path
+
+
+def test_a_committed_run_is_done_only_if_its_command_is_the_planned_one(tmp_path, capsys):
+    a, b = reproduce.plan(["smoke"])
+    _plant(tmp_path, a)
+    _plant(tmp_path, b, command=b.command + " total_frames=10")
+    assert reproduce.is_done(a, tmp_path) and not reproduce.is_done(b, tmp_path)
+    assert "total_frames=10" in capsys.readouterr().out  # named, not silently re-run over
+    text = reproduce.progress_markdown([a, b], tmp_path)
+    assert "| smoke | env=u_shape,model=ann | 1/2 | *incomplete* |" in text
+
+
+def test_publishing_copies_only_the_small_files_and_keeps_an_older_copy(tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    for f in (*reproduce.KEEP, "checkpoint.pt", "membranes.pt"):
+        (work / f).write_text(f)
+    target = tmp_path / "runs" / "s" / "r"
+    target.mkdir(parents=True)
+    (target / "eval.json").write_text("old")
+    reproduce.publish(work, target)
+    assert sorted(p.name for p in target.iterdir()) == sorted(reproduce.KEEP)
+    (older,) = target.parent.glob("r.replaced-*")
+    assert (older / "eval.json").read_text() == "old"
+
+
+def test_a_run_killed_before_its_first_checkpoint_is_set_aside_not_deleted(tmp_path):
+    run = reproduce.plan(["smoke"])[0]
+    work = tmp_path / run.name
+    work.mkdir()
+    (work / "metrics.csv").write_text("frames\n")
+    cmd = reproduce.train_command(run, work, None)
+    assert f"hydra.run.dir='{work}'" in cmd and "+reproduce=smoke" in cmd
+    (aside,) = tmp_path.glob(f"{run.name}.killed-*")
+    assert (aside / "metrics.csv").exists() and not work.exists()
+    (work / "x").mkdir(parents=True)
+    (work / "checkpoint.pt").write_text("")
+    assert reproduce.train_command(run, work, None)[-1] == f"resume='{work}'"
+
+
+def _driver(tmp_path: Path, pause: str | None = None) -> subprocess.Popen:
+    env = {k: v for k, v in os.environ.items() if k != ENV}
+    env["OMP_NUM_THREADS"] = "1"
+    if pause:
+        env[ENV] = pause
+    args = ["--only", "smoke", "--jobs", "1", "--runs", str(tmp_path / "runs"), "--work", str(tmp_path / "work"),
+            "--out", str(tmp_path / "out"), "--random-episodes", "3"]
+    return subprocess.Popen([sys.executable, str(ROOT / "benchmarks" / "reproduce.py"), *args], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def test_a_study_killed_mid_run_resumes_that_run_and_reruns_nothing_committed(tmp_path):
+    first, second = reproduce.plan(["smoke"])
+    log = tmp_path / "work" / "smoke" / f"{first.name}.log"
+    proc = _driver(tmp_path, pause="collection@300")  # the first run parks after its checkpoint at 224 frames
+    deadline = time.time() + 240
+    while not (log.exists() and "osfd: paused at collection" in log.read_text()):
+        assert proc.poll() is None and time.time() < deadline, proc.stdout.read() if proc.poll() is not None else ""
+        time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its training, as a machine going down would
+    proc.wait()
+    proc.stdout.close()
+    assert not (tmp_path / "runs" / "smoke" / first.name).exists()  # nothing half-published
+
+    proc = _driver(tmp_path)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    assert "0 of 2 runs done; 2 to run" in out
+    committed = tmp_path / "runs" / "smoke"
+    for run in (first, second):
+        files = sorted(p.name for p in (committed / run.name).iterdir())
+        assert files == sorted(reproduce.KEEP), files
+        assert json.loads((committed / run.name / "run.json").read_text())["command"] == run.command
+    resumed = [int(float(r["frames"])) for r in read_metrics(committed / first.name / "metrics.csv")]
+    assert len(resumed) == len(set(resumed)) and resumed[-1] >= 320  # the resumed run's rows, each once
+    curve = [int(float(r["frames"])) for r in read_metrics(committed / first.name / "eval_curve.csv")]
+    assert curve[0] == 0 and len(curve) == len(set(curve))
+    assert "resume:" in (tmp_path / "work" / "smoke" / f"{first.name}.log").read_text()
+    progress = (tmp_path / "out" / "progress.md").read_text()
+    assert "| maze_dqn | env=u_shape,model=drqn | 0/5 | *not run* |" in progress  # the study's plan, not smoke's
+    stamp = (committed / first.name / "eval.json").stat().st_mtime_ns
+
+    proc = _driver(tmp_path)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and "2 of 2 runs done; 0 to run" in out, out
+    assert (committed / first.name / "eval.json").stat().st_mtime_ns == stamp  # not re-run
+    assert (tmp_path / "out" / "comparison.md").exists() and list((tmp_path / "runs" / "random").glob("*.json"))

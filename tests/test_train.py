@@ -13,6 +13,7 @@ from hydra import compose, initialize_config_dir
 from osfd_torchrl.algorithms import ConfigError
 from osfd_torchrl.models import FAMILIES
 from osfd_torchrl.train import train
+from osfd_torchrl.training.metrics import read_metrics
 
 CONF = str(Path(__file__).parents[1] / "conf")
 ROOT = Path(__file__).parents[1]
@@ -60,6 +61,21 @@ def test_maze_dqn_writes_success_and_the_eval_file(tmp_path):
     assert energy["energy_uj_per_episode"] > energy["energy_uj_per_decision"]
     assert (tmp_path / "membranes_training.pt").exists() and rows(tmp_path)[-1]["entropy"] != ""
     assert rows(tmp_path)[-1]["success_rate"] != ""
+
+
+def test_eval_interval_writes_the_greedy_curve_from_frame_zero_without_changing_training(tmp_path):
+    args = ("algo=dqn", "model=osfd", "env=u_shape", "total_frames=300", *FAST, *Q_FAST)
+    train(cfg_of(*args, "eval.interval=100", "eval.curve_episodes=1", "eval.max_steps=30"), tmp_path / "a")
+    train(cfg_of(*args), tmp_path / "b")
+    curve = read_metrics(tmp_path / "a" / "eval_curve.csv")
+    frames = [int(r["frames"]) for r in curve]
+    assert frames[0] == 0 and frames == sorted(set(frames)) and frames[-1] == int(rows(tmp_path / "a")[-1]["frames"])
+    assert all(r["success_rate"] != "" and float(r["episodes"]) == 1 for r in curve)
+    assert [float(r["wall_time"]) for r in curve] == sorted(float(r["wall_time"]) for r in curve)
+    drop = ("wall_time",)
+    same = [[(k, v) for k, v in r.items() if k not in drop] for r in rows(tmp_path / "a")]
+    assert same == [[(k, v) for k, v in r.items() if k not in drop] for r in rows(tmp_path / "b")]
+    assert not (tmp_path / "b" / "eval_curve.csv").exists()  # eval.interval=0, the default: no curve
 
 
 def test_pacman_ppo_and_continuous_maze_ppo(tmp_path):
