@@ -136,16 +136,21 @@ def _quoted(path: Path) -> str:
 
 
 def train_command(run: PlannedRun, work: Path, launcher: str | None) -> list[str]:
-    """A fresh run in ``work``, or its resume from the checkpoint a killed earlier call left there."""
+    """A fresh run in ``work``, or its resume from the checkpoint a killed earlier call left there;
+    with a Hydra ``launcher`` (Slurm), either one is a one-job multirun whose job directory is ``work``."""
+    base = [sys.executable, "-m", "osfd_torchrl.train"]
     if (work / "checkpoint.pt").exists():
-        return [sys.executable, "-m", "osfd_torchrl.train", f"resume={_quoted(work)}"]
-    if work.exists():  # killed before its first checkpoint: set aside (never deleted), start over
-        work.rename(work.with_name(f"{work.name}.killed-{time.strftime('%Y%m%d-%H%M%S')}"))
-    cmd = [sys.executable, "-m", "osfd_torchrl.train", f"+reproduce={run.sweep}", *run.overrides, *run.extra]
+        body = [f"resume={_quoted(work)}"]  # the run's own config.yaml; it names the directory itself
+    else:
+        if work.exists():  # killed before its first checkpoint: set aside (never deleted), start over
+            work.rename(work.with_name(f"{work.name}.killed-{time.strftime('%Y%m%d-%H%M%S')}"))
+        body = [f"+reproduce={run.sweep}", *run.overrides, *run.extra]
+        if launcher is None:
+            body.append(f"hydra.run.dir={_quoted(work)}")
     if launcher is None:
-        return cmd + [f"hydra.run.dir={_quoted(work)}"]
-    return cmd[:3] + ["-m", f"hydra/launcher={launcher}", f"hydra.sweep.dir={_quoted(work.parent)}",
-                      f"hydra.sweep.subdir={_quoted(Path(work.name))}", *cmd[3:]]
+        return base + body
+    return base + ["-m", f"hydra/launcher={launcher}", f"hydra.sweep.dir={_quoted(work.parent)}",
+                   f"hydra.sweep.subdir={_quoted(Path(work.name))}", *body]
 
 
 def run_all(todo: list[PlannedRun], args: argparse.Namespace) -> list[PlannedRun]:

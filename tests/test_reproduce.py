@@ -102,6 +102,9 @@ def test_a_run_killed_before_its_first_checkpoint_is_set_aside_not_deleted(tmp_p
     (work / "x").mkdir(parents=True)
     (work / "checkpoint.pt").write_text("")
     assert reproduce.train_command(run, work, None)[-1] == f"resume='{work}'"
+    slurm = reproduce.train_command(run, work, "slurm")  # a resume goes through the launcher too
+    assert slurm[3:5] == ["-m", "hydra/launcher=slurm"] and slurm[-1] == f"resume='{work}'"
+    assert f"hydra.sweep.subdir='{run.name}'" in slurm
 
 
 def _driver(tmp_path: Path, pause: str | None = None) -> subprocess.Popen:
@@ -151,3 +154,12 @@ def test_a_study_killed_mid_run_resumes_that_run_and_reruns_nothing_committed(tm
     assert proc.returncode == 0 and "2 of 2 runs done; 0 to run" in out, out
     assert (committed / first.name / "eval.json").stat().st_mtime_ns == stamp  # not re-run
     assert (tmp_path / "out" / "comparison.md").exists() and list((tmp_path / "runs" / "random").glob("*.json"))
+
+
+def test_a_hydra_launcher_runs_each_missing_run_as_a_one_job_multirun(tmp_path):
+    """What ``--launcher submitit_slurm`` does on a cluster, with submitit's local executor here."""
+    reproduce.main(["--only", "smoke", "--seeds", "1", "--launcher", "submitit_local", "--runs", str(tmp_path / "runs"),
+                    "--work", str(tmp_path / "work"), "--out", str(tmp_path / "out"), "--random-episodes", "2"])
+    (run,) = reproduce.plan(["smoke"], seeds=1)
+    assert sorted(p.name for p in (tmp_path / "runs" / "smoke" / run.name).iterdir()) == sorted(reproduce.KEEP)
+    assert (tmp_path / "work" / "smoke" / run.name / "checkpoint.pt").exists()  # the job trained in its work dir
