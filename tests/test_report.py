@@ -10,15 +10,22 @@ from osfd_torchrl.report import ReportError, find_runs, load_run, scan_runs, wri
 from osfd_torchrl.report.tables import iqm_ci
 
 
-def make_run(root, name, family="osfd", seed=0, ret=None, tau=None, rows=((1000, 0.5), (2000, 0.8)), radius=1):
+def make_run(root, name, family="osfd", seed=0, ret=None, tau=None, rows=((1000, 0.5), (2000, 0.8)), radius=1,
+             env=None, curve=None):
+    """A run directory; ``env`` updates the env config (default maze-u_shape), ``curve`` writes
+    ``eval_curve.csv`` from ``(frames, wall_time, mean, success_rate or None)`` points."""
     d = root / name
     d.mkdir(parents=True)
     model = {"family": family, "backbone": "mlp", "hidden_sizes": [8]}
     if tau is not None:
         model["tau"] = tau
     cfg = {"seed": seed, "algo": {"name": "dqn"}, "model": model,
-           "env": {"kind": "maze", "task": "u_shape", "label": "maze-u_shape", "radius": radius}}
+           "env": {"kind": "maze", "task": "u_shape", "label": "maze-u_shape", "radius": radius, **(env or {})}}
     (d / "config.yaml").write_text(yaml.safe_dump(cfg))
+    if curve is not None:
+        lines = ["frames,wall_time,episodes,mean,std,success_rate"]
+        lines += [f"{f},{w},5,{m},0,{'' if s is None else s}" for f, w, m, s in curve]
+        (d / "eval_curve.csv").write_text("\n".join(lines) + "\n")
     lines = ["frames,return_mean,success_rate"] + [f"{f},{r},{r}" for f, r in rows]
     (d / "metrics.csv").write_text("\n".join(lines) + "\n")
     if ret is not None:

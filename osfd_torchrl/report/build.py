@@ -5,7 +5,9 @@ into ``DIR`` (default ``<RUN_OR_SWEEP_DIR>/report``). Runs that
 have not finished (no ``eval.json``: still going, or crashed) are counted and flagged in the tables,
 never averaged in. A run with an unreadable file (a torn or non-numeric metrics line, bad JSON) is left
 out, named with its file and line under "Skipped runs" and on stderr; the report covers the rest. Two
-runs of one cell with the same seed stop the report (they would count as two seeds).
+runs of one cell with the same seed stop the report (they would count as two seeds). Runs with an
+``eval_curve.csv`` add a "Sample efficiency" section (``efficiency``: AUC, frames and seconds to a
+threshold) and the evaluation-curve figures; without one (first-edition runs) the section says so.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import sys
 from pathlib import Path
 
 from .collect import ReportError, Run, Skipped, scan_runs
+from .efficiency import efficiency_section
 from .plots import curves, membrane_plot, membrane_training_plot, sweep_plot
 from .tables import energy_table, grouped, results_table, tau_ablation_table
 
@@ -41,18 +44,27 @@ def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) ->
     tau = tau_ablation_table(runs)
     if tau:
         parts += ["## Leak ablation (fixed tau vs adaptive)", "", tau, ""]
+    parts += efficiency_section(runs)
     parts += ["## Energy per decision (evaluation episodes)", "", energy_table(runs), ""]
     if left_out:
         parts += ["## Skipped runs", "", "Left out of every table and figure: a file of theirs cannot be read.", ""]
         parts += [f"- `{s.path}`: {s.reason}" for s in left_out] + [""]
+    finished = [r for r in runs if r.finished]  # evaluation curves: as the sample-efficiency tables count them
     figures = [("learning_curves.png", "Learning curves", curves(runs, "return_mean", out / "learning_curves.png",
                                                                   "episode return")),
                ("success_curves.png", "Success rate", curves(runs, "success_rate", out / "success_curves.png",
                                                              "success rate")),
                ("entropy_curves.png", "Policy entropy (PPO: the policy's; DQN: softmax of Q)",
                 curves(runs, "entropy", out / "entropy_curves.png", "entropy")),
-               ("radius_sweep.png", "Observation radius sweep", sweep_plot(runs, "radius", out / "radius_sweep.png")),
-               ("noise_sweep.png", "Observation noise sweep", sweep_plot(runs, "noise", out / "noise_sweep.png")),
+               ("eval_curves.png", "Evaluation curves (the greedy policy during training, eval_curve.csv)",
+                curves(finished, "mean", out / "eval_curves.png", "evaluation return", rows=lambda r: r.curve)),
+               ("eval_success_curves.png", "Evaluation success rate (maze, eval_curve.csv)",
+                curves(finished, "success_rate", out / "eval_success_curves.png", "evaluation success rate",
+                       rows=lambda r: r.curve)),
+               ("radius_sweep.png", "Observation radius sweep (final return; AUC where runs have curves)",
+                sweep_plot(runs, "radius", out / "radius_sweep.png")),
+               ("noise_sweep.png", "Observation noise sweep (final return; AUC where runs have curves)",
+                sweep_plot(runs, "noise", out / "noise_sweep.png")),
                ("membranes.png", "Membrane potentials during evaluation", membrane_plot(runs, out / "membranes.png")),
                ("membranes_training.png", "Membrane potentials during training",
                 membrane_training_plot(runs, out / "membranes_training.png"))]

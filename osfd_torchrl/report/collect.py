@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
@@ -23,6 +23,7 @@ class Run:
     metrics: list[dict[str, float]]
     eval: dict | None
     info: dict | None = None  # run.json: commit and command
+    curve: list[dict[str, float]] = field(default_factory=list)  # eval_curve.csv rows by frames; [] without one
 
     @property
     def finished(self) -> bool:
@@ -58,12 +59,17 @@ class Run:
         return env.get("label", env.get("id", "?"))
 
 
-def _read_metrics(path: Path) -> list[dict[str, float]]:
+def _read_metrics(path: Path, needs: tuple[str, ...] = ("frames",), what: str = "a metrics file"
+                  ) -> list[dict[str, float]]:
+    """The rows of ``metrics.csv`` (or another MetricsCSV file with the columns ``needs``); an absent
+    file is no rows, a bad line a ``ReportError`` naming file and line."""
     if not path.exists():
         return []
     table = read_table(path)
-    if "frames" not in table.header:
-        raise ReportError(f"{path}: not a metrics file (no 'frames' column in the header)")
+    missing = [c for c in needs if c not in table.header]
+    if missing:
+        cols = ", ".join(repr(c) for c in missing)
+        raise ReportError(f"{path}: not {what} (no {cols} column in the header)")
     if table.problems:  # the training side drops such lines on resume; here the run is set aside
         line, why = table.problems[0]
         more = f" (and {len(table.problems) - 1} more bad lines)" if len(table.problems) > 1 else ""
@@ -85,7 +91,9 @@ def load_run(path: Path) -> Run:
     if ev is not None and "mean" not in ev:
         raise ReportError(f"{path / 'eval.json'}: no 'mean' entry")
     info = _read_json(path / "run.json")
-    return Run(path, config, _read_metrics(path / "metrics.csv"), ev, info)
+    curve = _read_metrics(path / "eval_curve.csv", ("frames", "wall_time", "mean"), "an evaluation curve")
+    curve.sort(key=lambda row: row["frames"])
+    return Run(path, config, _read_metrics(path / "metrics.csv"), ev, info, curve)
 
 
 def _read_json(path: Path) -> dict | None:
@@ -147,3 +155,44 @@ def find_runs(root: Path) -> list[Run]:
     for s in skipped:
         warnings.warn(f"run skipped: {s.reason}", stacklevel=2)
     return runs
+
+
+@dataclass
+class RandomBaseline:
+    """A uniform-random policy's episodes on one env (``<runs>/random/*.json``), labelled like ``Run.env``."""
+
+    path: Path
+    env: str
+    returns: list[float]
+    successes: list[float] | None = None
+
+
+def _numbers(value) -> bool:
+    return isinstance(value, list) and bool(value) and all(isinstance(v, (int, float)) for v in value)
+
+
+def load_random(path: Path) -> RandomBaseline:
+    """One random-policy baseline; a malformed file raises ``ReportError`` naming it."""
+    path = Path(path)
+    data = _read_json(path)
+    if not isinstance(data.get("env"), str):
+        raise ReportError(f"{path}: no 'env' label (a string like Run.env's, e.g. 'maze-u_shape r=1')")
+    if not _numbers(data.get("returns")):
+        raise ReportError(f"{path}: 'returns' is not a non-empty list of numbers")
+    succ = data.get("successes")
+    if succ is not None and not _numbers(succ):
+        raise ReportError(f"{path}: 'successes' is not a non-empty list of numbers")
+    return RandomBaseline(path, data["env"], [float(v) for v in data["returns"]],
+                          [float(v) for v in succ] if succ is not None else None)
+
+
+def find_random(root: Path) -> list[RandomBaseline]:
+    """The baselines under ``root/random/`` (none without that folder); a malformed one is left out with
+    a warning naming it, as an unreadable run is."""
+    out = []
+    for f in sorted((Path(root) / "random").glob("*.json")):
+        try:
+            out.append(load_random(f))
+        except ReportError as err:
+            warnings.warn(f"random baseline skipped: {err}", stacklevel=2)
+    return out

@@ -5,17 +5,35 @@ to the paper's, then every pairwise claim the paper makes ("OSFD-DQN beats DQN o
 fixed tau = 0.5 on X", ...) with the difference of our seed means and its 95% bootstrap interval (seeds
 resampled within each method, 10,000 draws, fixed generator). A claim is *supported* when the interval lies
 above 0, *contradicted* when it lies below, *not resolved* otherwise (and not judged with one seed a side).
+
+Then sample efficiency from the runs' evaluation curves (``efficiency``): the same orderings judged by the
+AUC, frames to a threshold, and table 1's "trains faster" as training seconds to that threshold; the final
+policy against a uniform-random policy (``<runs_dir>/random/*.json``); and the paper's radius and noise
+claims as differences of differences. Sections whose data are absent are left out or say so.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
+from collections import Counter, defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from .collect import Run, find_runs
-from .tables import _table, mean_std
+from .collect import RandomBaseline, Run, find_random, find_runs
+from .efficiency import (
+    CENSORED,
+    Reach,
+    Threshold,
+    efficiency_table,
+    fmt_reach,
+    reached,
+    reaches,
+    run_auc,
+    threshold_notes,
+    thresholds,
+)
+from .tables import _table, cell_values, final_mean, fmt_value, mean_std, sweep_cells
 
 # (our env label, our method label) -> (paper mean, paper std, where in the paper)
 MAZE = {"u_shape": (0.936, 0.015, 0.309, 0.260, 0.014, 0.001, 1.021, 0.015),
@@ -83,67 +101,115 @@ def paper_claims() -> list[tuple[str, str, str]]:
     return claims
 
 
+def bootstrap_contrast(groups: list[list[float]], weights: tuple[float, ...], reps: int = 10_000, seed: int = 0
+                       ) -> tuple[float, float, float]:
+    """``sum_i w_i * mean(group_i)`` and its 95% percentile interval, resampling seeds within each group."""
+    rng = np.random.default_rng(seed)
+    point, draws = 0.0, np.zeros(reps)
+    for group, w in zip(groups, weights):
+        x = np.asarray(group, dtype=float)
+        point += w * x.mean()
+        draws += w * x[rng.integers(0, len(x), (reps, len(x)))].mean(1)
+    lo, hi = np.percentile(draws, [2.5, 97.5])
+    return float(point), float(lo), float(hi)
+
+
 def bootstrap_diff(a: list[float], b: list[float], reps: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
     """Difference of means a - b and its 95% percentile interval, resampling seeds within each group."""
-    rng = np.random.default_rng(seed)
-    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    da = x[rng.integers(0, len(x), (reps, len(x)))].mean(1)
-    db = y[rng.integers(0, len(y), (reps, len(y)))].mean(1)
-    lo, hi = np.percentile(da - db, [2.5, 97.5])
-    return float(x.mean() - y.mean()), float(lo), float(hi)
+    return bootstrap_contrast([a, b], (1, -1), reps, seed)
 
 
 def verdict(lo: float, hi: float) -> str:
     return "supported" if lo > 0 else "contradicted" if hi < 0 else "not resolved"
 
 
-def _scores(runs: list[Run]) -> dict[tuple[str, str], list[float]]:
-    scores: dict[tuple[str, str], list[float]] = defaultdict(list)
-    for r in runs:
-        if r.finished:
-            scores[(r.env, r.method)].append(float(r.eval["mean"]))
-    return scores
+def judge(groups: list[list[float]], weights: tuple[float, ...], digits: int = 3) -> tuple[str, str | None]:
+    """The contrast of the groups' means as text with its interval, and the verdict; where a group has one
+    value, no interval can be drawn: the point alone and no verdict (None)."""
+    if min(len(g) for g in groups) < 2:
+        point = sum(w * float(np.mean(g)) for g, w in zip(groups, weights))
+        return f"{point:+.{digits}f}", None
+    d, lo, hi = bootstrap_contrast(groups, weights)
+    return f"{d:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}]", verdict(lo, hi)
 
 
-def _fmt(m: float, s: float | None) -> str:
-    digits = 3 if abs(m) < 10 else 2
-    return f"{m:.{digits}f}" + (f" ± {s:.{digits}f}" if s is not None else "")
+def tally(verdicts: list[str | None], what: str = "claims with runs on both sides",
+          words: dict[str, str] | None = None) -> str:
+    """"Of n claims ...: s supported, c contradicted, u not resolved at this budget." (unjudged ones, None,
+    left out); ``words`` renames the verdicts."""
+    t = Counter(v for v in verdicts if v)
+    w = {v: v for v in ("supported", "contradicted", "not resolved")} | (words or {})
+    return (f"Of {sum(t.values())} {what}: {t['supported']} {w['supported']}, {t['contradicted']} "
+            f"{w['contradicted']}, {t['not resolved']} {w['not resolved']} at this budget.")
 
 
-def comparison_markdown(runs: list[Run]) -> str:
-    scores = _scores(runs)
+def _cells_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
     paper = paper_cells()
     rows = []
     for key in sorted(set(scores) | {k for k in paper if k[0] in {e for e, _ in scores}}):
         ours = scores.get(key)
         p = paper.get(key)
-        rows.append([key[0], key[1], _fmt(*mean_std(ours)) + f" (n={len(ours)})" if ours else "not run",
-                     _fmt(p[0], p[1]) + f" ({p[2]})" if p else "-"])
-    parts = ["# Reproduction: our runs beside the paper", "",
-             "Final policy, 20 deterministic episodes per run; mean ± std over seeds (ours: population std; "
-             "the paper: 10 seeds).", "", _table(["env", "method", "ours", "paper"], rows), ""]
+        rows.append([key[0], key[1], fmt_value(*mean_std(ours)) + f" (n={len(ours)})" if ours else "not run",
+                     fmt_value(p[0], p[1]) + f" ({p[2]})" if p else "-"])
+    return ["# Reproduction: our runs beside the paper", "",
+            "Final policy, 20 deterministic episodes per run; mean ± std over seeds (ours: population std; "
+            "the paper: 10 seeds).", "", _table(["env", "method", "ours", "paper"], rows), ""]
 
-    claim_rows, tally = [], defaultdict(int)
+
+def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool) -> tuple[list[list[str]], list]:
+    """A row per paper claim with runs on both sides, and the verdicts (None: too few seeds)."""
+    paper = paper_cells()
+    rows, verdicts = [], []
     for env, win, lose in paper_claims():
         a, b = scores.get((env, win)), scores.get((env, lose))
-        pa, pb = paper.get((env, win)), paper.get((env, lose))
-        paper_diff = f"{pa[0] - pb[0]:+.3f}" if pa and pb else "(ordering in the text)"
         if not a or not b:
             continue
-        if min(len(a), len(b)) < 2:  # one seed gives no interval
-            claim_rows.append([env, f"{win} > {lose}", paper_diff, f"{np.mean(a) - np.mean(b):+.3f}", "too few seeds"])
-            continue
-        d, lo, hi = bootstrap_diff(a, b)
-        v = verdict(lo, hi)
-        tally[v] += 1
-        claim_rows.append([env, f"{win} > {lose}", paper_diff, f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}]", v])
-    parts += ["## The paper's orderings, tested", "",
-              "Difference of seed means (winner per the paper minus the other) with a 95% bootstrap interval. "
-              f"Of {sum(tally.values())} claims with runs on both sides: {tally['supported']} supported, "
-              f"{tally['contradicted']} contradicted, {tally['not resolved']} not resolved at this budget.", "",
-              _table(["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"], claim_rows), ""]
+        diff, v = judge([a, b], (1, -1))
+        verdicts.append(v)
+        pa, pb = paper.get((env, win)), paper.get((env, lose))
+        paper_diff = [f"{pa[0] - pb[0]:+.3f}" if pa and pb else "(ordering in the text)"] if with_paper else []
+        rows.append([env, f"{win} > {lose}", *paper_diff, diff, v or "too few seeds"])
+    return rows, verdicts
 
-    t_rows = []
+
+def _claims_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
+    rows, verdicts = _judged_claims(scores, with_paper=True)
+    return ["## The paper's orderings, tested", "",
+            "Difference of seed means (winner per the paper minus the other) with a 95% bootstrap interval. "
+            + tally(verdicts), "",
+            _table(["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"], rows), ""]
+
+
+NO_CURVES = "No curves: no finished run has an `eval_curve.csv` (`eval.interval` > 0 writes one)."
+
+
+def _auc_claims_section(runs: list[Run]) -> list[str]:
+    title = ["## Sample efficiency: the paper's orderings judged by AUC", ""]
+    aucs = cell_values(runs, run_auc)
+    if not aucs:
+        return title + [NO_CURVES, ""]
+    rows, verdicts = _judged_claims(aucs, with_paper=False)
+    if not rows:
+        return []
+    return title + [
+        "The same orderings (the paper states them of the final policy) judged by each run's AUC: the mean "
+        "evaluation return over training (trapezoidal area under `eval_curve.csv`'s return over its frame span). "
+        "Difference of seed means, winner per the paper minus the other, 95% bootstrap interval. "
+        + tally(verdicts), "", _table(["env", "paper's claim", "AUC difference [95% CI]", "verdict"], rows), ""]
+
+
+def _threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
+    table = efficiency_table(runs, ths, with_auc=False)
+    if table is None:
+        return []
+    return ["## Frames to threshold", "",
+            "Per run, the first point of its evaluation curve at the cell's threshold: its frames and its training "
+            "seconds (evaluations excluded); mean ± std over seeds. " + CENSORED, "",
+            "Thresholds:", "", *threshold_notes(ths), "", table, ""]
+
+
+def _training_time_section(runs: list[Run]) -> list[str]:
+    rows = []
     for env, hours in PAPER_HOURS.items():
         walls = {m: [r.eval["wall_time"] for r in runs if r.finished and r.env == env and r.method == m
                      and "wall_time" in r.eval] for m in DQN_METHODS}
@@ -152,18 +218,64 @@ def comparison_markdown(runs: list[Run]) -> str:
             if walls[method]:
                 w = float(np.mean(walls[method]))
                 ratio = f"{w / ann:.2f}" if ann else "-"
-                t_rows.append([env, method, f"{w:.0f}", ratio, f"{h}", f"{h / hours[0]:.2f}"])
-    if t_rows:
-        parts += ["## Training time (table 1)", "",
-                  "Ours: wall seconds per run at the study's budget, two runs sharing the 2 cores; the paper: hours.",
-                  "", _table(["env", "method", "ours s/run", "ours / ANN", "paper h", "paper / ANN"], t_rows), ""]
+                rows.append([env, method, f"{w:.0f}", ratio, f"{h}", f"{h / hours[0]:.2f}"])
+    if not rows:
+        return []
+    return ["## Training time (table 1)", "",
+            "Ours: wall seconds per run at the study's budget, two runs sharing the 2 cores; the paper: hours.",
+            "", _table(["env", "method", "ours s/run", "ours / ANN", "paper h", "paper / ANN"], rows), ""]
+
+
+def _wall_to_threshold(env: str, hours: tuple[float, ...], rch: dict[tuple[str, str], list[Reach]]
+                       ) -> tuple[list[list[str]], list[list[str]], list[str | None]]:
+    """One env of table 1: a row per method (seconds to the threshold) and a claim row per baseline."""
+    rows = [[env, m, fmt_reach(rch[(env, m)], "wall_time"), reached(rch[(env, m)]), f"{h}"]
+            for m, h in zip(DQN_METHODS, hours) if rch.get((env, m))]
+    osfd = [x.wall_time for x in rch.get((env, "dqn-osfd"), [])]
+    claims, verdicts = [], []
+    for other, h in zip(DQN_METHODS[:3], hours):
+        theirs = [x.wall_time for x in rch.get((env, other), [])]
+        if osfd and theirs:
+            diff, v = judge([theirs, osfd], (1, -1), digits=1)
+            verdicts.append(v)
+            claims.append([env, f"dqn-osfd reaches the threshold in less wall time than {other}",
+                           f"{h - hours[3]:+.1f} h", diff, v or "too few seeds"])
+    return rows, claims, verdicts
+
+
+def _time_to_threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
+    """Table 1's "trains faster" as training seconds to the cell's threshold, and OSFD's lead judged."""
+    rch = reaches(runs, ths)
+    rows, claims, verdicts = [], [], []
+    for env, hours in PAPER_HOURS.items():
+        if ths.get(env) and ths[env].value is not None:
+            more = _wall_to_threshold(env, hours, rch)
+            rows, claims, verdicts = rows + more[0], claims + more[1], verdicts + more[2]
+    notes = [f"- `{env}`: {ths[env].how}" for env in PAPER_HOURS if env in ths and ths[env].value is None]
+    if not rows and not notes:
+        return []
+    parts = ["## Training time to the threshold (table 1, \"trains faster\")", "",
+             "Training seconds (evaluations excluded) to the cell's threshold (see \"Frames to threshold\"), not "
+             "seconds per frame: a method that learns in fewer frames counts as faster. " + CENSORED + " A censored "
+             "OSFD run makes its lead look larger than it is; a censored other run, smaller.", ""]
+    parts += [*notes, ""] if notes else []
+    parts += [_table(["env", "method", "training s to threshold", "reached", "paper h (whole run)"], rows), ""
+              ] if rows else []
+    if claims:
+        parts += ["The other method's seconds minus OSFD's, 95% bootstrap interval. " + tally(verdicts), "",
+                  _table(["env", "claim", "paper (other - OSFD)", "ours s (other - OSFD) [95% CI]", "verdict"],
+                         claims), ""]
+    return parts
+
+
+def _energy_section(runs: list[Run]) -> list[str]:
     # Energy depends on the input size, so it is averaged per domain (maze, pacman), not over everything.
     energy: dict[tuple[str, str], list[float]] = defaultdict(list)
     for r in runs:
         if r.finished and "energy" in r.eval and r.method in PAPER_ENERGY:
             domain = r.config["env"].get("kind", r.env_base)
             energy[(domain, r.method)].append(r.eval["energy"]["energy_pj_per_decision"] * 1e-6)
-    e_rows = []
+    rows = []
     for domain in sorted({d for d, _ in energy}):
         ann = energy.get((domain, "dqn-ann"))
         for method, paper_uj in PAPER_ENERGY.items():
@@ -171,17 +283,123 @@ def comparison_markdown(runs: list[Run]) -> str:
                 continue
             ours = float(np.mean(energy[(domain, method)]))
             ratio = f"{ours / np.mean(ann):.3f}" if ann else "-"
-            e_rows.append([domain, method, f"{ours:.4f}", ratio, f"{paper_uj}",
-                           f"{paper_uj / PAPER_ENERGY['dqn-ann']:.3f}"])
-    if e_rows:
-        parts += ["## Energy per decision (DQN runs, evaluation episodes, measured spikes)", "",
-                  _table(["domain", "method", "ours µJ", "ours / ANN", "paper µJ (table 1)", "paper / ANN"], e_rows),
-                  ""]
+            rows.append([domain, method, f"{ours:.4f}", ratio, f"{paper_uj}",
+                         f"{paper_uj / PAPER_ENERGY['dqn-ann']:.3f}"])
+    if not rows:
+        return []
+    return ["## Energy per decision (DQN runs, evaluation episodes, measured spikes)", "",
+            _table(["domain", "method", "ours µJ", "ours / ANN", "paper µJ (table 1)", "paper / ANN"], rows), ""]
+
+
+RANDOM_VERDICT = {"supported": "above random", "contradicted": "below random", "not resolved": "not resolved"}
+
+
+def _random_section(scores: dict[tuple[str, str], list[float]], baselines: list[RandomBaseline]) -> list[str]:
+    """Each method's final return minus a uniform-random policy's on the same env cell."""
+    pooled: dict[str, list[float]] = defaultdict(list)
+    for b in baselines:  # several files for one env (other seeds) are pooled episodes
+        pooled[b.env] += b.returns
+    rows, verdicts = [], []
+    for (env, method), ours in sorted(scores.items()):
+        rnd = pooled.get(env)
+        if not rnd:
+            continue
+        diff, v = judge([ours, rnd], (1, -1))
+        verdicts.append(v)
+        rows.append([env, method, str(len(ours)), fmt_value(float(np.mean(ours))),
+                     f"{fmt_value(*mean_std(rnd))} ({len(rnd)} episodes)", diff,
+                     RANDOM_VERDICT.get(v, "too few seeds")])
+    if not rows:
+        return []
+    return ["## Learning above random", "",
+            "The final policy's mean return minus a uniform-random policy's on the same env cell "
+            "(`random/*.json`), with a 95% bootstrap interval (the method's seeds and the random policy's episodes "
+            "resampled). " + tally(verdicts, "cells with a random baseline", RANDOM_VERDICT), "",
+            _table(["env", "method", "n", "ours", "random (mean ± std)", "ours - random [95% CI]", "verdict"], rows),
+            ""]
+
+
+# Difference-of-differences claims over a sweep; the groups are [osfd@lo, other@lo, osfd@hi, other@hi].
+RADIUS_WEIGHTS = (1, -1, -1, 1)  # (osfd - other)@lo - (osfd - other)@hi: OSFD's lead shrinks as the window grows
+NOISE_WEIGHTS = (-1, 1, 1, -1)  # (other@lo - other@hi) - (osfd@lo - osfd@hi): OSFD loses less to noise
+
+
+def _ends(by_x: dict[float, dict[str, list[float]]], osfd: str, other: str
+          ) -> tuple[float, float, list[list[float]]] | None:
+    """The smallest and largest setting where both methods have runs, and the four groups; None with fewer
+    than two such settings."""
+    xs = [x for x, methods in by_x.items() if methods.get(osfd) and methods.get(other)]
+    if len(xs) < 2:
+        return None
+    lo, hi = min(xs), max(xs)
+    return lo, hi, [by_x[lo][osfd], by_x[lo][other], by_x[hi][osfd], by_x[hi][other]]
+
+
+def _sweep_columns(key: str, other: str, lo: float, hi: float, groups: list[list[float]]) -> list[str]:
+    """The claim and its two sides: OSFD's lead at each end (radius), or each method's loss (noise)."""
+    m = [float(np.mean(g)) for g in groups]
+    if key == "radius":
+        return [f"dqn-osfd's lead over {other}: r={lo:g} > r={hi:g}", f"{m[0] - m[1]:+.3f}", f"{m[2] - m[3]:+.3f}"]
+    return [f"dqn-osfd loses less than {other} from noise {lo:g} to {hi:g}", f"{m[0] - m[2]:+.3f}",
+            f"{m[1] - m[3]:+.3f}"]
+
+
+def _sweep_claims(runs: list[Run], key: str, others: tuple[str, ...], measures: list[tuple[str, Callable]]
+                  ) -> tuple[list[list[str]], list[str | None]]:
+    """Radius (``key="radius"``): OSFD's lead at the smallest radius exceeds its lead at the largest.
+    Noise: OSFD's loss from the lowest noise to the highest is smaller than the other method's."""
+    fixed, weights = ("noise", RADIUS_WEIGHTS) if key == "radius" else ("radius", NOISE_WEIGHTS)
+    rows, verdicts = [], []
+    for name, measure in measures:
+        for (base, fixed_value), by_x in sweep_cells(runs, key, fixed, measure).items():
+            for other in others:
+                ends = _ends(by_x, "dqn-osfd", other)
+                if ends is None:
+                    continue
+                claim, *sides = _sweep_columns(key, other, *ends)
+                diff, v = judge(ends[2], weights)
+                verdicts.append(v)
+                rows.append([f"{base} ({fixed}={fixed_value})", claim, name, *sides, diff, v or "too few seeds"])
+    return rows, verdicts
+
+
+def _sweep_section(runs: list[Run]) -> list[str]:
+    measures = [("final", final_mean)] + ([("AUC", run_auc)] if cell_values(runs, run_auc) else [])
+    radius, rv = _sweep_claims(runs, "radius", ("dqn-ann", "dqn-drqn"), measures)
+    noise, nv = _sweep_claims(runs, "noise", ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)"), measures)
+    if not radius and not noise:
+        return []
+    parts = ["## Beyond the tables: radius and noise", "",
+             "Differences of differences of seed means, each of the four groups' seeds resampled, 95% bootstrap "
+             "interval; \"final\": the final policy's return, \"AUC\": the evaluation curve's mean return. Not "
+             "counted in the tally above. " + tally(rv + nv, "radius and noise claims with runs"), ""]
+    if radius:
+        parts += ["### Radius: OSFD's advantage is largest under the smallest window", "",
+                  "Advantage(r) = mean(dqn-osfd) - mean(other) at radius r, at the smallest and the largest radius "
+                  "run; the claim: advantage(smallest) - advantage(largest) > 0.", "",
+                  _table(["env", "claim", "measure", "advantage (smallest r)", "advantage (largest r)",
+                          "difference [95% CI]", "verdict"], radius), ""]
+    if noise:
+        parts += ["### Noise: OSFD degrades least (fig. 8)", "",
+                  "Degradation = mean at the lowest noise - mean at the highest, per method; the claim: "
+                  "degradation(other) - degradation(dqn-osfd) > 0.", "",
+                  _table(["env", "claim", "measure", "degradation dqn-osfd", "degradation other",
+                          "difference [95% CI]", "verdict"], noise), ""]
+    return parts
+
+
+def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None) -> str:
+    """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section)."""
+    scores = cell_values(runs, final_mean)
+    ths = thresholds(runs)
+    parts = _cells_section(scores) + _claims_section(scores) + _auc_claims_section(runs)
+    parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
+    parts += _energy_section(runs) + _random_section(scores, baselines or []) + _sweep_section(runs)
     return "\n".join(parts) + "\n"
 
 
 def write_comparison(runs_dir: Path, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "comparison.md"
-    path.write_text(comparison_markdown(find_runs(runs_dir)))
+    path.write_text(comparison_markdown(find_runs(runs_dir), find_random(runs_dir)))
     return path

@@ -1,15 +1,18 @@
-"""Figures: learning and entropy curves (mean with a std band over seeds), radius/noise sweeps, membranes."""
+"""Figures: learning, entropy and evaluation curves (mean with a std band over seeds), radius/noise sweeps
+(final return and AUC, std bands), membranes."""
 
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from .collect import Run
-from .tables import grouped
+from .efficiency import run_auc
+from .tables import final_mean, grouped, sweep_cells
 
 
 def _plt():
@@ -59,12 +62,14 @@ def curve_panels(methods: dict[str, list[Run]], env: str) -> list[tuple[str, dic
     return [(f"{env}: methods", mains, set()), (f"{env}: ablations", {**ablations, **refs}, set(refs))]
 
 
-def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
+def curves(runs: list[Run], column: str, path: Path, ylabel: str,
+           rows: Callable[[Run], list[dict[str, float]]] = lambda r: r.metrics) -> bool:
     """One panel per env (two where it holds more than four curves: methods, ablations); per method the
-    mean over seeds of ``column`` against frames, std shaded, each curve named in the legend."""
+    mean over seeds of ``column`` against frames, std shaded, each curve named in the legend. ``rows``
+    gives a run's table (default ``metrics.csv``; ``lambda r: r.curve`` for ``eval_curve.csv``)."""
     by_env: dict[str, dict[str, list[Run]]] = defaultdict(dict)
     for (env, method), group in grouped(runs).items():
-        if any(any(column in row for row in r.metrics) for r in group):
+        if any(any(column in row for row in rows(r)) for r in group):
             by_env[env][method] = group
     if not by_env:
         return False
@@ -73,7 +78,7 @@ def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
     fig, axes = _grid(plt, len(panels), 5, 3.5)
     for ax, (title, methods, refs) in zip(axes, panels):
         for method, group in sorted(methods.items()):
-            series = [[(row["frames"], row[column]) for row in r.metrics if column in row] for r in group]
+            series = [[(row["frames"], row[column]) for row in rows(r) if column in row] for r in group]
             series = [s for s in series if s]
             grid = np.array(sorted({f for s in series for f, _ in s}))
             ys = np.array([np.interp(grid, *zip(*s)) for s in series])
@@ -92,24 +97,40 @@ def curves(runs: list[Run], column: str, path: Path, ylabel: str) -> bool:
 
 
 def sweep_plot(runs: list[Run], key: str, path: Path) -> bool:
-    """Final return against ``env.<key>`` (radius or noise) per method and base env, where it varies."""
-    pts: dict[tuple[str, str], dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
-    for r in runs:
-        if r.finished and r.config["env"].get(key) is not None:
-            pts[(r.env_base, r.method)][float(r.config["env"][key])].append(r.eval["mean"])
-    pts = {k: v for k, v in pts.items() if len(v) > 1}
-    if not pts:
+    """Against ``env.<key>`` (radius or noise), per base env (one column each) and method: the final return
+    and, where runs have evaluation curves, a second row with the AUC; mean over seeds, std shaded."""
+    fixed = "noise" if key == "radius" else "radius"
+    measures = [(sweep_cells(runs, key, fixed, m), ylabel)
+                for m, ylabel in ((final_mean, "final return"), (run_auc, "AUC of the evaluation return"))]
+    measures = [(cells, ylabel) for cells, ylabel in measures if cells]
+    if not measures:
         return False
+    panels = sorted(measures[0][0])  # the final return's: every run with an AUC has one
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    for (env, method), v in sorted(pts.items()):
-        xs = sorted(v)
-        ax.errorbar(xs, [np.mean(v[x]) for x in xs], yerr=[np.std(v[x]) for x in xs], marker="o", capsize=3,
-                    label=f"{method} / {env}")
-    ax.set_xlabel(key)
-    ax.set_ylabel("final return")
-    ax.legend(fontsize=7)
+    fig, axes = plt.subplots(len(measures), len(panels), figsize=(5 * len(panels), 3.5 * len(measures)),
+                             squeeze=False)
+    for row, (cells, ylabel) in zip(axes, measures):
+        for ax, panel in zip(row, panels):
+            _sweep_panel(ax, cells.get(panel, {}))
+            base, other = panel
+            ax.set_title(f"{base} ({fixed}={other})", fontsize=9)
+            ax.set_xlabel(key)
+            ax.set_ylabel(ylabel)
     return _save(plt, fig, path)
+
+
+def _sweep_panel(ax, by_x: dict[float, dict[str, list[float]]]) -> None:
+    """One line per method over the settings it was run at: the seed mean, ± std shaded."""
+    for method in sorted({m for methods in by_x.values() for m in methods}):
+        xs = [x for x, methods in by_x.items() if methods.get(method)]
+        mean = np.array([np.mean(by_x[x][method]) for x in xs])
+        std = np.array([np.std(by_x[x][method]) for x in xs])
+        ns = sorted({len(by_x[x][method]) for x in xs})
+        seeds = f"n={ns[0]}" if len(ns) == 1 else f"n={ns[0]}-{ns[-1]}"
+        line, = ax.plot(xs, mean, marker="o", label=f"{method} ({seeds})")
+        ax.fill_between(xs, mean - std, mean + std, alpha=0.2, color=line.get_color())
+    if by_x:
+        ax.legend(fontsize=7)
 
 
 def _histogram_panels(panels: dict[str, dict[str, torch.Tensor]], path: Path, xlabel: str) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Callable
 
 import numpy as np
 
@@ -14,6 +15,46 @@ def grouped(runs: list[Run]) -> dict[tuple[str, str], list[Run]]:
     for r in runs:
         groups[(r.env, r.method)].append(r)
     return dict(sorted(groups.items()))
+
+
+def cell_values(runs: list[Run], value: Callable[[Run], float | None]) -> dict[tuple[str, str], list[float]]:
+    """Per cell (env, method), ``value(run)`` of each run that has one (``None``: the run has none)."""
+    out: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for r in runs:
+        v = value(r)
+        if v is not None:
+            out[(r.env, r.method)].append(float(v))
+    return dict(out)
+
+
+def final_mean(run: Run) -> float | None:
+    """The final evaluation's mean return; None while the run has not finished."""
+    return float(run.eval["mean"]) if run.finished else None
+
+
+def setting(env: dict, key: str) -> str:
+    """``env.<key>`` as a label: noise absent is 0, radius absent (null) the full map."""
+    if key == "noise":
+        return f"{float(env.get('noise') or 0):g}"
+    return "full" if env.get(key) is None else f"{env[key]:g}"
+
+
+def sweep_cells(runs: list[Run], key: str, fixed: str, value: Callable[[Run], float | None]
+                ) -> dict[tuple[str, str], dict[float, dict[str, list[float]]]]:
+    """Per (env base, ``env.<fixed>`` as ``setting`` labels it) the values of each method at each
+    ``env.<key>`` (radius or noise), only where ``key`` takes two or more values."""
+    cells: dict = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    for r in runs:
+        env, v = r.config["env"], value(r)
+        if v is not None and env.get(key) is not None:
+            cells[(r.env_base, setting(env, fixed))][float(env[key])][r.method].append(float(v))
+    return {k: {x: dict(m) for x, m in sorted(by_x.items())} for k, by_x in sorted(cells.items()) if len(by_x) > 1}
+
+
+def fmt_value(m: float, s: float | None = None) -> str:
+    """A mean (and std): three decimals for small values, two for large ones (Pac-Man scores)."""
+    digits = 3 if abs(m) < 10 else 2
+    return f"{m:.{digits}f}" + (f" ± {s:.{digits}f}" if s is not None else "")
 
 
 def _status(group: list[Run]) -> str:
