@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 
 from osfd_torchrl.algorithms import ConfigError
@@ -203,7 +204,6 @@ def test_replay_stores_what_the_loss_reads_and_nothing_else(family, algo, mode):
 def test_a_round_of_updates_draws_its_minibatches_in_one_buffer_call(family, mode):
     """100 frames at one update per 4 frames: 25 gradient steps, their minibatches drawn together
     (uniform with replacement from a buffer the steps do not change), each of the configured size."""
-    import torch
 
     from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
@@ -229,7 +229,6 @@ def test_a_round_of_updates_draws_its_minibatches_in_one_buffer_call(family, mod
 
 
 def test_fused_adam_makes_the_same_steps_as_plain_adam():
-    import torch
 
     from osfd_torchrl.algorithms.optim import make_adam
 
@@ -246,3 +245,18 @@ def test_fused_adam_makes_the_same_steps_as_plain_adam():
             opt.step()
     for p, q in zip(a.parameters(), b.parameters()):
         torch.testing.assert_close(p, q, atol=1e-6, rtol=1e-5)
+
+
+def test_reward_scale_scales_what_the_loss_learns_and_leaves_the_score(tmp_path):
+    from osfd_torchrl.train import make_collector, make_learner
+    from osfd_torchrl.training.builders import build_env
+
+    cfg = cfg_of("algo=dqn", "model=ann", "env=smallGrid", "algo.reward_scale=0.01", *FAST, *Q_FAST)
+    learner = make_learner(cfg, build_env(cfg.env, 0))
+    collector = make_collector(cfg, learner.policy, 100)
+    data = next(iter(collector))
+    collector.shutdown()
+    score = data["next", "reward"].clone()
+    learner.update(data, 0)  # frame 0: store only
+    assert torch.equal(data["next", "reward"], score) and score.abs().max() >= 1  # the batch keeps the game's score
+    assert torch.allclose(learner.buffer[:]["next", "reward"], score.reshape(-1, 1) * 0.01)

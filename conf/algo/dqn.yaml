@@ -15,6 +15,7 @@ eps_init: 1.0
 eps_end: 0.1
 eps_decay_frames: 7500
 max_grad_norm: 10.0
+reward_scale: 1.0            # the loss learns from reward x this (the envs, returns and evaluations keep the game's score)
 loss: l2
 replay:
   mode: auto                 # single (transitions with their stored state) | slices | auto (slices for drqn)

@@ -103,6 +103,7 @@ class QLearner:
         self.burn_in, self.batch_size = int(cfg.replay.burn_in), int(cfg.batch_size)
         self.init_random_frames, self.train_every = int(cfg.init_random_frames), float(cfg.train_every)
         self.max_grad_norm = float(cfg.max_grad_norm)
+        self.reward_scale = float(cfg.get("reward_scale", 1.0))
         length = int(cfg.replay.slice_len)  # slices: whole slices per minibatch
         self.minibatch_rows = self.batch_size if self.mode == "single" else max(self.batch_size // length, 1) * length
         # ("next", state) is never read from replay: both losses run the online network on the root
@@ -126,6 +127,8 @@ class QLearner:
         # one trajectory, since SliceSampler cuts where ("collector", "traj_ids") changes and every
         # env's trajectories have their own ids
         data = data.reshape(-1).select(*self.replay_keys, strict=False)
+        if self.reward_scale != 1.0:  # a new entry in the selection: the collected batch keeps the score
+            data.set(("next", "reward"), data.get(("next", "reward")) * self.reward_scale)
         if self.half_state:
             cast_state(data, self.state_keys, torch.float16)
         self.buffer.extend(data)

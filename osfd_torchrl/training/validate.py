@@ -83,8 +83,10 @@ class _Reader:
         return value
 
     def number(self, key: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-               hi_open: bool = False) -> float:
-        value = self.get(key)
+               hi_open: bool = False, optional: bool = False) -> float:
+        value = self.get(key, optional)
+        if value is _ABSENT:
+            return value
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
         ok = ok and (lo is None or (value > lo if lo_open else value >= lo))
         ok = ok and (hi is None or (value < hi if hi_open else value <= hi))
@@ -288,6 +290,7 @@ def _q_learning(r: _Reader, family: str) -> None:
     r.number("algo.eps_end", 0.0, 1.0)
     r.integer("algo.eps_decay_frames", 0)
     r.number("algo.max_grad_norm", 0.0, lo_open=True)
+    r.number("algo.reward_scale", 0.0, lo_open=True, optional=True)
     r.choice("algo.loss", LOSSES)
     r.choice("algo.replay.mode", ("auto", "single", "slices"))
     length = r.integer("algo.replay.slice_len", 1)
