@@ -97,6 +97,19 @@ def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = ()
     return sorted(runs, key=lambda r: r.seed)  # stable: within a seed, sweep and cell order as listed
 
 
+def select(runs: list[PlannedRun], where: str) -> list[PlannedRun]:
+    """The runs whose overrides include every ``key=value`` of ``where`` (comma-separated; empty: all)."""
+    wanted = [w.strip() for w in where.split(",") if w.strip()]
+    for w in wanted:
+        if "=" not in w:
+            raise SystemExit(f"error: --where {where!r}: {w!r} is not key=value")
+    chosen = [r for r in runs if all(w in r.overrides for w in wanted)]
+    if wanted and not chosen:
+        keys = sorted({o for r in runs for o in r.overrides if not o.startswith("seed=")})
+        raise SystemExit(f"error: --where {where!r} matches no planned run (their overrides: {', '.join(keys)})")
+    return chosen
+
+
 def is_done(run: PlannedRun, runs_dir: Path) -> bool:
     """Its committed files are there and were made by this run's command."""
     path = runs_dir / run.sweep / run.name
@@ -271,6 +284,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--work", default=str(ROOT / "multirun" / "reproduce"), help="runs train here")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "reproduction"))
     parser.add_argument("--only", default=",".join(SWEEPS), help="comma-separated sweeps (default: all)")
+    parser.add_argument("--where", default="", help="only runs with these overrides, e.g. env=s_shape,model=osfd")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per cell (default: the configs' own)")
     parser.add_argument("--max-hours", type=float, default=None, help="start no run after this many hours")
@@ -291,9 +305,10 @@ def main(argv: list[str] | None = None) -> None:
     names = [n.strip() for n in args.only.split(",") if n.strip()]
     planned = plan(names, args.seeds, tuple(args.overrides))  # a typo fails here, before hours of compute
     runs_dir = Path(args.runs)
+    where = select(planned, args.where)
     if not args.report_only:
-        todo = [r for r in planned if not is_done(r, runs_dir)]
-        print(f"[reproduce] {len(planned) - len(todo)} of {len(planned)} runs done; {len(todo)} to run", flush=True)
+        todo = [r for r in where if not is_done(r, runs_dir)]
+        print(f"[reproduce] {len(where) - len(todo)} of {len(where)} runs done; {len(todo)} to run", flush=True)
         left = run_all(todo, args)
         if left:
             print(f"[reproduce] --max-hours {args.max_hours} reached: {len(left)} runs left for the next part",

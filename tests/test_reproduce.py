@@ -44,6 +44,16 @@ def test_a_sweep_expands_into_named_runs_seed_by_seed():
     assert len(reproduce.plan(["maze_tau"], seeds=2)) == 24
 
 
+def test_where_picks_cells_and_a_bad_filter_names_what_there_is():
+    runs = reproduce.plan(["maze_dqn"])
+    chosen = reproduce.select(runs, "env=s_shape,model=osfd")
+    assert [r.seed for r in chosen] == [0, 1, 2, 3, 4] and reproduce.select(runs, "") == runs
+    with pytest.raises(SystemExit, match="matches no planned run .*env=s_shape"):
+        reproduce.select(runs, "env=s_shap")
+    with pytest.raises(SystemExit, match="is not key=value"):
+        reproduce.select(runs, "s_shape")
+
+
 def test_an_unknown_sweep_is_named_with_the_valid_ones():
     with pytest.raises(SystemExit, match="valid sweeps: maze_dqn"):
         reproduce.plan(["maze_dqm"])
