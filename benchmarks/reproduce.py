@@ -110,8 +110,9 @@ def select(runs: list[PlannedRun], where: str) -> list[PlannedRun]:
     return chosen
 
 
-def is_done(run: PlannedRun, runs_dir: Path) -> bool:
-    """Its committed files are there and were made by this run's command."""
+def is_done(run: PlannedRun, runs_dir: Path, quiet: bool = False) -> bool:
+    """Its committed files are there and were made by this run's command (``quiet``: a stale run is
+    not named again)."""
     path = runs_dir / run.sweep / run.name
     if not all((path / f).exists() for f in ("config.yaml", "run.json", "eval.json")):
         return False
@@ -120,6 +121,8 @@ def is_done(run: PlannedRun, runs_dir: Path) -> bool:
     except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
         recorded = None
     if recorded != run.command:
+        if quiet:
+            return False
         print(f"[reproduce] {path}: made by `{recorded}`, not `{run.command}`: not taken as done "
               "(move it away, or name another --runs)", flush=True)
         return False
@@ -256,20 +259,32 @@ def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Pa
 
 
 def progress_markdown(planned: list[PlannedRun], runs_dir: Path) -> str:
-    """Per sweep and cell: seeds finished of seeds planned; cells short of their plan are marked."""
-    cells: dict[tuple[str, str], list[bool]] = {}
+    """Per sweep and cell: seeds finished of seeds planned (cells short of their plan are marked) and
+    the finished runs' mean training seconds, what the next parts can be planned from."""
+    cells: dict[tuple[str, str], list[float | None]] = {}
     for run in planned:
         cell = ",".join(sorted(o for o in run.overrides if not o.startswith("seed=")))
-        cells.setdefault((run.sweep, cell), []).append(is_done(run, runs_dir))
-    done = sum(sum(v) for v in cells.values())
+        cells.setdefault((run.sweep, cell), []).append(_wall_time(runs_dir / run.sweep / run.name)
+                                                        if is_done(run, runs_dir, quiet=True) else None)
+    done = [w for v in cells.values() for w in v if w is not None]
     lines = ["# Reproduction study: progress", "",
-             f"{done} of {len(planned)} planned runs finished and committed under `{_shown(runs_dir)}`; "
-             "a cell marked *incomplete* has fewer seeds than planned (its tables use the seeds it has).", "",
-             "| sweep | cell | seeds finished | status |", "|---|---|---|---|"]
-    for (sweep, cell), flags in cells.items():
-        status = "complete" if all(flags) else "*incomplete*" if any(flags) else "*not run*"
-        lines.append(f"| {sweep} | {cell} | {sum(flags)}/{len(flags)} | {status} |")
+             f"{len(done)} of {len(planned)} planned runs finished and committed under `{_shown(runs_dir)}` "
+             f"({sum(done) / 3600:.1f} h of training, two runs sharing the 2 cores); a cell marked *incomplete* "
+             "has fewer seeds than planned (its tables use the seeds it has).", "",
+             "| sweep | cell | seeds finished | training s per run | status |", "|---|---|---|---|---|"]
+    for (sweep, cell), walls in cells.items():
+        got = [w for w in walls if w is not None]
+        status = "complete" if len(got) == len(walls) else "*incomplete*" if got else "*not run*"
+        mean = f"{sum(got) / len(got):.0f}" if got else "-"
+        lines.append(f"| {sweep} | {cell} | {len(got)}/{len(walls)} | {mean} | {status} |")
     return "\n".join(lines) + "\n"
+
+
+def _wall_time(path: Path) -> float:
+    try:
+        return float(json.loads((path / "eval.json").read_text()).get("wall_time", 0.0))
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError, TypeError, ValueError):
+        return 0.0
 
 
 def _shown(path: Path) -> str:

@@ -83,7 +83,7 @@ def test_a_committed_run_is_done_only_if_its_command_is_the_planned_one(tmp_path
     assert reproduce.is_done(a, tmp_path) and not reproduce.is_done(b, tmp_path)
     assert "total_frames=10" in capsys.readouterr().out  # named, not silently re-run over
     text = reproduce.progress_markdown([a, b], tmp_path)
-    assert "| smoke | env=u_shape,model=ann | 1/2 | *incomplete* |" in text
+    assert "| smoke | env=u_shape,model=ann | 1/2 | 0 | *incomplete* |" in text
 
 
 def test_publishing_copies_only_the_small_files_and_keeps_an_older_copy(tmp_path):
@@ -156,7 +156,7 @@ def test_a_study_killed_mid_run_resumes_that_run_and_reruns_nothing_committed(tm
     assert curve[0] == 0 and len(curve) == len(set(curve))
     assert "resume:" in (tmp_path / "work" / "smoke" / f"{first.name}.log").read_text()
     progress = (tmp_path / "out" / "progress.md").read_text()
-    assert "| maze_dqn | env=u_shape,model=drqn | 0/5 | *not run* |" in progress  # the study's plan, not smoke's
+    assert "| maze_dqn | env=u_shape,model=drqn | 0/5 | - | *not run* |" in progress  # the study's plan, not smoke's
     stamp = (committed / first.name / "eval.json").stat().st_mtime_ns
 
     proc = _driver(tmp_path)
