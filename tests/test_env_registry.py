@@ -45,3 +45,60 @@ def test_factory_rejects_unknown_names():
         make_env("pacman:bigClassic")
     with pytest.raises(ValueError, match="after the colon"):
         make_env("maze")
+
+
+def _cartpole_reference(seed: int):
+    from torchrl.envs import Compose, InitTracker, RewardSum, StepCounter, TransformedEnv
+
+    env = GymEnv("CartPole-v1")
+    env.set_seed(seed)
+    return TransformedEnv(env, Compose(InitTracker(), StepCounter(), RewardSum()))
+
+
+@pytest.mark.parametrize("num_envs", [1, 3])
+def test_batched_gym_env_steps_as_gymenv_with_the_three_transforms(num_envs):
+    """Same actions, seeds ``seed + i``: every sub-env's observations, rewards, flags and counters equal
+    ``GymEnv`` + ``InitTracker``/``StepCounter``/``RewardSum``, across episode ends and partial resets."""
+    from torchrl.envs.utils import step_mdp
+
+    from osfd_torchrl.envs.gym_batched import BatchedGymEnv
+
+    ours = make_env("CartPole-v1", num_envs=num_envs, seed=7)
+    assert isinstance(ours.base_env, BatchedGymEnv) and ours.batch_size == (num_envs,)
+    refs = [_cartpole_reference(7 + i) for i in range(num_envs)]
+    gen = torch.Generator().manual_seed(0)
+    td, ref_tds = ours.reset(), [r.reset() for r in refs]
+    keys = ["observation", "is_init", "step_count", "episode_reward"]
+    ends = 0
+    for _ in range(300):  # several episodes per sub-env: random actions end CartPole in ~20 steps
+        a = torch.randint(0, 2, (num_envs,), generator=gen)
+        td["action"] = torch.nn.functional.one_hot(a, 2)
+        td = ours.step(td)
+        for i, (r, rtd) in enumerate(zip(refs, ref_tds)):
+            rtd["action"] = torch.nn.functional.one_hot(a[i], 2)
+            rtd = r.step(rtd)
+            for k in keys + ["reward", "done", "terminated", "truncated"]:
+                assert torch.equal(td["next", k][i], rtd["next", k]), (k, i)
+            ref_tds[i] = r.reset() if rtd["next", "done"].item() else step_mdp(rtd)
+        ends += int(td["next", "done"].sum())
+        td = ours.step_mdp(td) if hasattr(ours, "step_mdp") else step_mdp(td)
+        if td["done"].any():
+            td = ours.reset(td.set("_reset", td["done"].clone()))
+        for i, rtd in enumerate(ref_tds):
+            for k in keys:
+                assert torch.equal(td[k][i], rtd[k]), ("after reset", k, i)
+    assert ends >= 5 * num_envs
+
+
+def test_batched_gym_env_names_a_bad_action_and_falls_back_for_other_spaces():
+    from osfd_torchrl.envs.gym_batched import BatchedGymEnv, supports
+
+    env = make_env("CartPole-v1", num_envs=2, seed=0)
+    td = env.reset()
+    td["action"] = torch.ones(2, 2, dtype=torch.long)  # two actions at once: not one-hot
+    with pytest.raises(ValueError, match=r"one-hot over 2 actions with shape \(2, 2\)"):
+        env.step(td)
+    assert not supports("Pendulum-v1", {})  # a Box action: GymEnv as before
+    assert not isinstance(make_env("Pendulum-v1", seed=0).base_env, BatchedGymEnv)
+    with pytest.raises(ValueError, match="num_envs must be a positive integer"):
+        BatchedGymEnv("CartPole-v1", num_envs=0)

@@ -10,12 +10,16 @@ Names:
 - ``dmlab:<level>`` (``dmlab:nav_maze_static``, ...): a MiniWorld stand-in for a DeepMind Lab task
   (``envs.dmlab``), rendered headless through EGL; images become float ``[C, H, W]`` in [0, 1]
   (``ToTensorImage``), ``frame_stack=k`` stacks the last k frames along C (``CatFrames``).
-- any other string: a gymnasium id (``CartPole-v1``, ``osfd/Maze-Room-v0``) through ``GymEnv``;
-  ``num_envs > 1`` gives one gymnasium ``SyncVectorEnv`` (a ``ParallelEnv`` with ``parallel=True``).
+- any other string: a gymnasium id. One with a float32 ``Box`` observation and a ``Discrete`` action
+  (``CartPole-v1``, ``Acrobot-v1``) becomes the native ``BatchedGymEnv`` of ``num_envs`` copies
+  (``batch_size=[num_envs]``, copy i seeded ``seed + i``; tested step for step against ``GymEnv``);
+  any other (``osfd/Maze-Room-v0``, ``Pendulum-v1``) goes through ``GymEnv``, with ``num_envs > 1``
+  one gymnasium ``SyncVectorEnv`` (a ``ParallelEnv`` with ``parallel=True``).
 
 Every env gets ``InitTracker`` (the ``is_init`` key the spiking core needs), ``StepCounter`` and
-``RewardSum``, except the batched maze and Pac-Man envs, which write ``is_init``, ``step_count`` and
-``episode_reward`` themselves (no transform per step); float64 observations become float32.
+``RewardSum``, except the native batched envs (maze, Pac-Man, gymnasium), which write ``is_init``,
+``step_count`` and ``episode_reward`` themselves (``envs/native.py``; no transform per step);
+float64 observations become float32.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ from torchrl.envs import (
 from torchrl.envs.gym_like import default_info_dict_reader
 
 from .dmlab import LEVEL_NAMES
+from .gym_batched import BatchedGymEnv, supports
 from .maze.batched import BatchedMazeEnv
 from .maze.env import MazeEnv
 from .maze.maps import MAZE_TASKS
@@ -114,6 +119,9 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
                              f"(the batched maze of num_envs={num_envs} boards does not render)")
         options.pop("render_mode", None)
         base = BatchedMazeEnv(arg, num_envs=int(num_envs), seed=seed, **options)
+        native = True
+    elif kind not in ("maze", "pacman", "dmlab") and not parallel and supports(name, options):
+        base = BatchedGymEnv(name, num_envs=int(num_envs), seed=seed, **options)
         native = True
     else:
         if kind == "maze" and arg:

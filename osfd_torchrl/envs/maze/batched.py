@@ -23,15 +23,14 @@ import numpy as np
 import torch
 from gymnasium.utils import seeding
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, OneHot, Unbounded
+from torchrl.data import Bounded, Composite, OneHot, Unbounded
 from torchrl.envs import EnvBase
 
+from ..native import counter_specs, done_spec, flag_spec
 from ..window import pad_channels
 from .engine import GOAL_RADIUS, SCALE, PointMazeBoards, draw_episode, locations
 from .env import check_options, compass, resolve_map
 from .maps import DEFAULT_MAX_STEPS
-
-_INT64_MAX = torch.iinfo(torch.int64).max
 
 
 def board_seeds(seed, n: int) -> list[int | None]:
@@ -211,21 +210,16 @@ class BatchedMazeEnv(EnvBase):
 
     def _make_specs(self) -> None:
         B, dev = self.batch_size, self.device
-        flag = Categorical(2, (*B, 1), dtype=torch.bool, device=dev)
         self.observation_spec = Composite(
             observation=Bounded(-1.0, 1.0, (*B, *self.boards.shape), dtype=torch.float32, device=dev),
-            success=flag.clone(), is_init=flag.clone(),
-            step_count=Bounded(0, _INT64_MAX, (*B, 1), dtype=torch.int64, device=dev),
-            episode_reward=Unbounded((*B, 1), dtype=torch.float32, device=dev),
-            shape=B, device=dev,
+            success=flag_spec(B, dev), **counter_specs(B, dev), shape=B, device=dev,
         )
         if self.discrete:
             self.action_spec = OneHot(self.n_actions, (*B, self.n_actions), dtype=torch.int64, device=dev)
         else:
             self.action_spec = Bounded(-1.0, 1.0, (*B, 2), dtype=torch.float32, device=dev)
         self.reward_spec = Unbounded((*B, 1), dtype=torch.float32, device=dev)
-        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(),
-                                   shape=B, device=dev)
+        self.done_spec = done_spec(B, dev)
 
     # ------------------------------------------------------------------ seeds
     def set_seed(self, seed=None, static_seed: bool = False):

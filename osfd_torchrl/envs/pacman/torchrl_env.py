@@ -12,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, OneHot, Unbounded
+from torchrl.data import Bounded, Composite, OneHot, Unbounded
 from torchrl.envs import EnvBase
 
+from ..native import counter_specs, done_spec, flag_spec
 from ..window import check_radius
 from .batched import BatchedPacman
 from .layout import load_layout
@@ -43,20 +44,11 @@ class PacmanTorchEnv(EnvBase):
         shape = (6, self.layout.height, self.layout.width) if radius is None else (6, side, side)
         self.observation_spec = Composite(
             observation=Bounded(0.0, 1.0, (*B, *shape), dtype=torch.float32, device=device),
-            success=Categorical(2, (*B, 1), dtype=torch.bool, device=device),
-            is_init=Categorical(2, (*B, 1), dtype=torch.bool, device=device),
-            step_count=Bounded(0, np.iinfo(np.int64).max, (*B, 1), dtype=torch.int64, device=device),
-            episode_reward=Unbounded((*B, 1), dtype=torch.float32, device=device),
-            shape=B, device=device,
+            success=flag_spec(B, device), **counter_specs(B, device), shape=B, device=device,
         )
         self.action_spec = OneHot(5, (*B, 5), device=device)
         self.reward_spec = Unbounded((*B, 1), device=device)
-        self.done_spec = Composite(
-            done=Categorical(2, (*B, 1), dtype=torch.bool, device=device),
-            terminated=Categorical(2, (*B, 1), dtype=torch.bool, device=device),
-            truncated=Categorical(2, (*B, 1), dtype=torch.bool, device=device),
-            shape=B, device=device,
-        )
+        self.done_spec = done_spec(B, device)
         self._set_seed(seed)
 
     def _set_seed(self, seed: int | None):
