@@ -110,23 +110,60 @@ def select(runs: list[PlannedRun], where: str) -> list[PlannedRun]:
     return chosen
 
 
+def sweep_settings(name: str) -> dict[str, object]:
+    """The values a sweep file sets (``total_frames``, ``eval.interval``, ``algo.eps_decay_frames``, ...),
+    its defaults chain (``_dqn``, ``_budget``) first, Hydra's own keys left out."""
+    path = ROOT / "conf" / "reproduce" / f"{name}.yaml"
+    data = yaml.safe_load(path.read_text()) or {}
+    out: dict[str, object] = {}
+    for entry in data.get("defaults", []):
+        if isinstance(entry, str) and entry != "_self_":
+            out.update(sweep_settings(entry.removeprefix("/reproduce/") if entry.startswith("/")
+                                      else str(Path(name).parent / entry)))
+    out.update(_leaves({k: v for k, v in data.items() if k not in ("defaults", "hydra")}))
+    return out
+
+
+def _leaves(tree, prefix: str = "") -> dict[str, object]:
+    if not isinstance(tree, dict):
+        return {prefix: tree}
+    out: dict[str, object] = {}
+    for k, v in tree.items():
+        out.update(_leaves(v, f"{prefix}.{k}" if prefix else str(k)))
+    return out
+
+
+def config_drift(committed: dict, settings: dict[str, object]) -> list[str]:
+    """Where a committed run's config.yaml departs from what its sweep file sets now."""
+    have = _leaves(committed)
+    return [f"{k}: committed {have.get(k)!r}, the sweep file {v!r}" for k, v in settings.items() if have.get(k) != v]
+
+
 def is_done(run: PlannedRun, runs_dir: Path, quiet: bool = False) -> bool:
-    """Its committed files are there and were made by this run's command (``quiet``: a stale run is
-    not named again)."""
+    """Its committed files are there, made by this run's command, with the values its sweep file sets now
+    (a sweep file changed since, e.g. its budget, makes the run not done: named, not silently kept; the
+    project's code is the commit in run.json); ``quiet``: a stale run is not named again."""
     path = runs_dir / run.sweep / run.name
     if not all((path / f).exists() for f in ("config.yaml", "run.json", "eval.json")):
         return False
     try:
         recorded = json.loads((path / "run.json").read_text()).get("command")
-    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
-        recorded = None
+        committed = yaml.safe_load((path / "config.yaml").read_text())
+    except (json.JSONDecodeError, yaml.YAMLError, UnicodeDecodeError, AttributeError):
+        recorded, committed = None, None
+    why = None
     if recorded != run.command:
-        if quiet:
-            return False
-        print(f"[reproduce] {path}: made by `{recorded}`, not `{run.command}`: not taken as done "
-              "(move it away, or name another --runs)", flush=True)
-        return False
-    return True
+        why = f"made by `{recorded}`, not `{run.command}`"
+    elif not isinstance(committed, dict):
+        why = "its config.yaml is not a config"
+    else:
+        drift = config_drift(committed, sweep_settings(run.sweep))
+        if drift:
+            why = "its config differs from its sweep file's now: " + "; ".join(drift[:3]) + \
+                  (f" (and {len(drift) - 3} more)" if len(drift) > 3 else "")
+    if why and not quiet:
+        print(f"[reproduce] {path}: {why}: not taken as done (move it away, or name another --runs)", flush=True)
+    return why is None
 
 
 def publish(work: Path, target: Path) -> None:

@@ -4,6 +4,7 @@ driver killed mid-run loses nothing (the run resumes from its checkpoint; commit
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -11,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from test_train import cfg_of
 
 from osfd_torchrl.training.faults import ENV
@@ -67,10 +69,22 @@ def test_bad_driver_options_are_refused_with_what_is_allowed(argv, message, tmp_
         reproduce.main([*argv, "--runs", str(tmp_path / "runs"), "--work", str(tmp_path / "w")])
 
 
-def _plant(runs_dir: Path, run, command: str | None = None) -> Path:
+def _nested(flat: dict) -> dict:
+    out: dict = {}
+    for key, value in flat.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return out
+
+
+def _plant(runs_dir: Path, run, command: str | None = None, **changed) -> Path:
     path = runs_dir / run.sweep / run.name
     path.mkdir(parents=True)
-    (path / "config.yaml").write_text("seed: 0\n")
+    config = {**reproduce.sweep_settings(run.sweep), **changed, "seed": run.seed}
+    (path / "config.yaml").write_text(yaml.safe_dump(_nested(config)))
     (path / "eval.json").write_text('{"mean": 1.0}')
     (path / "run.json").write_text(json.dumps({"command": command or run.command}))
     return path
@@ -83,6 +97,11 @@ def test_a_committed_run_is_done_only_if_its_command_is_the_planned_one(tmp_path
     assert reproduce.is_done(a, tmp_path) and not reproduce.is_done(b, tmp_path)
     assert "total_frames=10" in capsys.readouterr().out  # named, not silently re-run over
     text = reproduce.progress_markdown([a, b], tmp_path)
+    capsys.readouterr()
+    shutil.rmtree(tmp_path / b.sweep / b.name)
+    _plant(tmp_path, b, **{"total_frames": 100})  # the sweep file's budget changed since this run
+    assert not reproduce.is_done(b, tmp_path)
+    assert "total_frames: committed 100, the sweep file 320" in capsys.readouterr().out
     assert "| smoke | env=u_shape,model=ann | 1/2 | 0 | *incomplete* |" in text
 
 
