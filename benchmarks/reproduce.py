@@ -6,8 +6,9 @@ it expands into runs, each named by its overrides (``env=u_shape,model=osfd,seed
 checkpoints, so a killed run resumes there) and, once it has finished, its small files (``config.yaml``,
 ``run.json``, ``metrics.csv``, ``eval_curve.csv``, ``eval.json``; not checkpoints, buffers or membranes) are
 copied under ``--runs`` (default ``benchmarks/results/reproduction/runs/<sweep>/<run>/``), which is committed.
-A run whose files are there is done: the next call runs only what is missing, seed by seed across the
-selected sweeps (so a part cut short leaves every cell with as many seeds as the others), until
+A run whose files are there is done: the next call runs only what is missing, sweep by sweep in the order
+of the paper's tables and seed by seed within a sweep (so a part cut short leaves a sweep's cells with as
+many seeds as each other), until
 ``--max-hours`` has passed (no run starts after it; running ones finish). Then the report is rebuilt from
 everything under ``--runs`` (``python -m osfd_torchrl.report``, ``comparison.md``) and ``progress.md``
 lists every cell's finished seeds against the plan.
@@ -37,9 +38,10 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-# Most informative first: a seed of every headline cell is done before the next seed starts anywhere.
-SWEEPS = ("maze_dqn", "pacman_dqn", "maze_tau", "pacman_tau", "ppo", "maze_radius", "pacman_radius",
-          "pacman_noise", "dmlab_ppo")
+# In the order of the paper's tables (3(a) and 1, 3(b), 2, then the radius and noise questions): a sweep's
+# cells are finished before the next sweep starts, so each part of the study resolves claims.
+SWEEPS = ("maze_dqn", "pacman_dqn", "maze_tau", "pacman_tau", "ppo", "pacman_noise", "maze_radius",
+          "pacman_radius", "dmlab_ppo")
 KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
 TRAIN = "python -m osfd_torchrl.train"
 EVAL_SEED = 10_000  # seed 0's final-evaluation env (training/evaluate.py EVAL_SEED_OFFSET)
@@ -85,7 +87,8 @@ def expand(params: dict[str, str]) -> list[tuple[str, ...]]:
 
 
 def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = ()) -> list[PlannedRun]:
-    """Every run of the named sweeps, seed-major: all cells' seed 0, then seed 1, ..."""
+    """Every run of the named sweeps, one sweep after the other, each seed-major: all its cells' seed 0,
+    then seed 1, ... (a part cut short leaves the sweep's cells with as many seeds as each other)."""
     runs = []
     for name in names:
         params = sweep_params(name)
@@ -93,8 +96,8 @@ def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = ()
             raise SystemExit(f"error: conf/reproduce/{name}.yaml sweeps no seed (a cell needs seeds)")
         if seeds is not None:
             params["seed"] = f"range({seeds})"
-        runs += [PlannedRun(name, o, extra) for o in expand(params)]
-    return sorted(runs, key=lambda r: r.seed)  # stable: within a seed, sweep and cell order as listed
+        runs += sorted((PlannedRun(name, o, extra) for o in expand(params)), key=lambda r: r.seed)  # stable
+    return runs
 
 
 def select(runs: list[PlannedRun], where: str) -> list[PlannedRun]:

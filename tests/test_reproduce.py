@@ -44,6 +44,8 @@ def test_a_sweep_expands_into_named_runs_seed_by_seed():
     assert runs[0].command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
                                "model.tau=0.1 seed=0")
     assert len(reproduce.plan(["maze_tau"], seeds=2)) == 24
+    both = reproduce.plan(["pacman_tau", "maze_tau"])
+    assert {r.sweep for r in both[:15]} == {"pacman_tau"} and [r.seed for r in both[15:27]] == [0] * 12
 
 
 def test_where_picks_cells_and_a_bad_filter_names_what_there_is():
