@@ -4,12 +4,15 @@
    ``osfd_torchrl.train`` (collector, replay, loss, optimizer, target update) without evaluation.
 2. Our DQN on CartPole against Stable-Baselines3's DQN with the same network ([64, 64]), buffer
    (50k), update ratio (one update per 4 frames), batch (32) and learning start (300 frames); both
-   with one env and with 8 envs (ours: one gymnasium SyncVectorEnv, ``collector.num_envs=8``;
+   with one env and with 8 envs (ours: one native BatchedGymEnv, ``collector.num_envs=8``;
    SB3: its DummyVecEnv, two updates per step of the 8 envs).
+   Ours runs on the native ``BatchedGymEnv`` (CartPole has a float32 Box observation and Discrete
+   actions); the same loop on the ``GymEnv`` path with the three transforms it replaces is measured
+   beside it (``ratio native/gymenv ...``).
 3. Replay memory per stored transition for each family, float32 state and float16 state.
 
 Ends with lines such as ``ratio osfd/ann dqn frames/s: 0.91``.
-Usage: python benchmarks/bench_training.py [--frames 3000]
+Usage: python benchmarks/bench_training.py [--frames 3000] [--cartpole-only]
 """
 
 from __future__ import annotations
@@ -67,6 +70,19 @@ def sb3_rate(frames: int, num_envs: int = 1) -> float | None:
     return frames / (time.perf_counter() - start)
 
 
+def gymenv_path_rate(cfg, frames: int, warmup: int) -> float:
+    """``loop_rate`` with gymnasium ids built through ``GymEnv`` + InitTracker/StepCounter/RewardSum
+    (the path before ``BatchedGymEnv``): the baseline of the native env."""
+    from osfd_torchrl.envs import factory
+
+    native = factory.supports
+    factory.supports = lambda *args, **kwargs: False
+    try:
+        return loop_rate(cfg, frames, warmup)
+    finally:
+        factory.supports = native
+
+
 def bytes_per_transition(family: str, half: bool) -> float:
     cfg = cfg_of(f"model={family}", "env=u_shape", "collector.frames_per_batch=64", "total_frames=64")
     learner = make_learner(cfg, build_env(cfg.env, 0))
@@ -82,25 +98,36 @@ def bytes_per_transition(family: str, half: bool) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=3000)
+    parser.add_argument("--cartpole-only", action="store_true", help="only part 2 (CartPole against SB3)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     common = ["logger.progress=false", "env=u_shape"]
     rates = {}
-    for algo in ("dqn", "ppo"):
+    for algo in () if args.cartpole_only else ("dqn", "ppo"):
         for model in ("ann", "osfd"):
             cfg = cfg_of(f"algo={algo}", f"model={model}", *common)
             rates[(algo, model)] = loop_rate(cfg, args.frames, 512 if algo == "ppo" else 400)
-    print("training-loop frames/s on Maze-U-shape (2 hidden layers of 512, one thread)")
-    for algo in ("dqn", "ppo"):
-        print(f"  {algo}: ann {rates[(algo, 'ann')]:.0f}, osfd {rates[(algo, 'osfd')]:.0f}")
+    if rates:
+        print("training-loop frames/s on Maze-U-shape (2 hidden layers of 512, one thread)")
+        for algo in ("dqn", "ppo"):
+            print(f"  {algo}: ann {rates[(algo, 'ann')]:.0f}, osfd {rates[(algo, 'osfd')]:.0f}")
     cart = ["algo=dqn", "model=ann", "env=cartpole", "model.hidden_sizes=[64,64]", "logger.progress=false"]
     ours = loop_rate(cfg_of(*cart), args.frames * 2, 400)
     ours_vec = loop_rate(cfg_of(*cart, "collector.num_envs=8"), args.frames * 2, 400)
+    old = gymenv_path_rate(cfg_of(*cart), args.frames * 2, 400)
+    old_vec = gymenv_path_rate(cfg_of(*cart, "collector.num_envs=8"), args.frames * 2, 400)
     sb3, sb3_vec = sb3_rate(args.frames * 2), sb3_rate(args.frames * 2, 8)
     print(f"DQN on CartPole, MLP [64, 64], 1 update / 4 frames, batch 32: ours {ours:.0f} frames/s (one env), "
-          f"{ours_vec:.0f} frames/s (collector.num_envs=8, one SyncVectorEnv), "
+          f"{ours_vec:.0f} frames/s (collector.num_envs=8, one BatchedGymEnv), "
           + (f"Stable-Baselines3 {sb3:.0f} frames/s (one env), {sb3_vec:.0f} frames/s (8 envs)" if sb3
              else "Stable-Baselines3 not installed (pip install stable-baselines3 after the CPU torch)"))
+    print(f"  the GymEnv path with the three transforms: {old:.0f} frames/s (one env), {old_vec:.0f} (8 envs)")
+    print(f"ratio native/gymenv dqn cartpole frames/s: {ours / old:.2f} (one env), {ours_vec / old_vec:.2f} (8 envs)")
+    if sb3:
+        print(f"ratio ours/sb3 dqn cartpole frames/s: {ours / sb3:.2f}")
+        print(f"ratio ours-8-envs/sb3-8-envs dqn cartpole frames/s: {ours_vec / sb3_vec:.2f}")
+    if args.cartpole_only:
+        return
     print("replay memory per stored transition (bytes), maze r=1 observation 6x3x3, widths 512:")
     mem = {}
     for fam in FAMILIES:
@@ -112,9 +139,7 @@ def main() -> None:
     for algo in ("dqn", "ppo"):
         print(f"ratio osfd/ann {algo} frames/s: {rates[(algo, 'osfd')] / rates[(algo, 'ann')]:.2f}")
     if sb3:
-        print(f"ratio ours/sb3 dqn cartpole frames/s: {ours / sb3:.2f}")
         print(f"ratio ours-8-envs/sb3 dqn cartpole frames/s: {ours_vec / sb3:.2f}")
-        print(f"ratio ours-8-envs/sb3-8-envs dqn cartpole frames/s: {ours_vec / sb3_vec:.2f}")
     print(f"ratio osfd fp16/fp32 replay bytes: {mem['osfd'][1] / mem['osfd'][0]:.2f}")
 
 
