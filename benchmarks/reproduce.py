@@ -44,7 +44,6 @@ SWEEPS = ("maze_dqn", "pacman_dqn", "maze_tau", "pacman_tau", "ppo", "pacman_noi
           "pacman_radius", "dmlab_ppo")
 KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
 TRAIN = "python -m osfd_torchrl.train"
-EVAL_SEED = 10_000  # seed 0's final-evaluation env (training/evaluate.py EVAL_SEED_OFFSET)
 
 
 @dataclass(frozen=True)
@@ -251,12 +250,14 @@ RANDOM_EPISODES = 100
 
 def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Path]:
     """``<runs_dir>/random/<env>.json``: a uniform random policy on each env cell that has committed runs,
-    ``episodes`` episodes on the env of the cell's first run as its final evaluation plays it (same
-    config, seed 0's evaluation seed), the report's "above random" reference. Cells that have one are
-    left as they are; returns the files written."""
+    ``episodes`` episodes of ``training/evaluate.py`` on the env of the cell's first run as its final
+    evaluation plays it (same config, seed 0's evaluation seed, same cap), the report's "above random"
+    reference. Cells that have one are left as they are; returns the files written."""
     import torch
+    from torchrl.envs.utils import RandomPolicy
 
     from osfd_torchrl.report.collect import ReportError, load_run
+    from osfd_torchrl.training.evaluate import EVAL_SEED_OFFSET, evaluate
     from osfd_torchrl.training.load import load_env
 
     first: dict[str, tuple[Path, int | None]] = {}
@@ -274,18 +275,13 @@ def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Pa
         if path.exists():
             continue
         torch.manual_seed(0)  # the random actions come from torch's generator (action_spec.rand)
-        env = load_env(run_dir, seed=EVAL_SEED)
-        returns, successes = [], []
-        with torch.no_grad():
-            for _ in range(episodes):
-                data = env.rollout(cap or 100_000, None, break_when_any_done=True)
-                returns.append(float(data["next", "reward"].sum()))
-                if ("next", "success") in data.keys(True):
-                    successes.append(bool(data["next", "success"].any()))
+        env = load_env(run_dir, seed=EVAL_SEED_OFFSET)
+        result = evaluate(env, RandomPolicy(env.action_spec), episodes, cap)
         env.close()
+        returns, successes = result["returns"], result.get("successes", [])
         out = {"env": label, "policy": "uniform random actions", "episodes": episodes, "max_steps": cap,
-               "returns": returns,
-               "seed": EVAL_SEED, "config_from": _shown(run_dir), "command": "python benchmarks/reproduce.py"}
+               "returns": returns, "seed": EVAL_SEED_OFFSET, "config_from": _shown(run_dir),
+               "command": "python benchmarks/reproduce.py"}
         if successes:
             out["successes"] = successes
         path.parent.mkdir(parents=True, exist_ok=True)

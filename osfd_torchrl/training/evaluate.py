@@ -34,7 +34,8 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
 
     ``recorder``: an ``EpisodeRecorder`` that records every episode (``result["videos"]`` lists the files).
     """
-    primer = get_primers_from_module(policy, warn=False)
+    # a policy that is not a module (TorchRL's RandomPolicy: the study's random baseline) carries no state
+    primer = get_primers_from_module(policy, warn=False) if isinstance(policy, torch.nn.Module) else None
     if primer is not None:
         env.append_transform(primer)
     cap = max_steps or 100_000
