@@ -38,10 +38,12 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-# In the order of the paper's tables (3(a) and 1, 3(b), 2, then the radius and noise questions): a sweep's
-# cells are finished before the next sweep starts, so each part of the study resolves claims.
-SWEEPS = ("maze_dqn", "pacman_dqn", "maze_tau", "pacman_tau", "ppo", "pacman_noise", "maze_radius",
-          "pacman_radius", "dmlab_ppo")
+# Most of the paper's orderings per hour of the machine first: table 3(a) and 1 on the mazes, 3(b) (cheap
+# OSFD runs, 9 orderings), Pac-Man's 3(a)/1 and 3(b), capsuleClassic's noise rows, PPO (table 2), the radius
+# claim, the MiniWorld rows (~30 min a run), fig. 8(b) last. A sweep's cells are finished before the next
+# sweep starts, so each part of the study resolves claims.
+SWEEPS = ("maze_dqn", "maze_tau", "pacman_dqn", "pacman_tau", "pacman_noise", "ppo", "maze_radius",
+          "pacman_radius", "dmlab_ppo", "pacman_noise_contest")
 KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
 TRAIN = "python -m osfd_torchrl.train"
 
@@ -56,6 +58,11 @@ class PlannedRun:
     def name(self) -> str:
         """Hydra's ``override_dirname``: the overrides sorted by key, ``,``-joined."""
         return ",".join(sorted(self.overrides))
+
+    @property
+    def cell(self) -> str:
+        """The run's name without its seed: the cell it is one seed of."""
+        return ",".join(sorted(o for o in self.overrides if not o.startswith("seed=")))
 
     @property
     def seed(self) -> int:
@@ -294,26 +301,62 @@ def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Pa
     return written
 
 
-def progress_markdown(planned: list[PlannedRun], runs_dir: Path) -> str:
+def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2) -> str:
     """Per sweep and cell: seeds finished of seeds planned (cells short of their plan are marked) and
-    the finished runs' mean training seconds, what the next parts can be planned from."""
+    the finished runs' mean training seconds; then what is left per sweep, in hours of the machine at
+    ``jobs`` runs at a time, estimated from finished runs of the same algorithm, model and env kind."""
+    walls = {run: _wall_time(runs_dir / run.sweep / run.name) if is_done(run, runs_dir, quiet=True) else None
+             for run in planned}
     cells: dict[tuple[str, str], list[float | None]] = {}
-    for run in planned:
-        cell = ",".join(sorted(o for o in run.overrides if not o.startswith("seed=")))
-        cells.setdefault((run.sweep, cell), []).append(_wall_time(runs_dir / run.sweep / run.name)
-                                                        if is_done(run, runs_dir, quiet=True) else None)
-    done = [w for v in cells.values() for w in v if w is not None]
+    costs: dict[tuple[str, str, str], list[float]] = {}
+    for run, wall in walls.items():
+        cells.setdefault((run.sweep, run.cell), []).append(wall)
+        if wall is not None:
+            costs.setdefault(_cost_key(run), []).append(wall)
+    done = [w for w in walls.values() if w is not None]
     lines = ["# Reproduction study: progress", "",
              f"{len(done)} of {len(planned)} planned runs finished and committed under `{_shown(runs_dir)}` "
              f"({sum(done) / 3600:.1f} h of training, two runs sharing the 2 cores); a cell marked *incomplete* "
              "has fewer seeds than planned (its tables use the seeds it has).", "",
              "| sweep | cell | seeds finished | training s per run | status |", "|---|---|---|---|---|"]
-    for (sweep, cell), walls in cells.items():
-        got = [w for w in walls if w is not None]
-        status = "complete" if len(got) == len(walls) else "*incomplete*" if got else "*not run*"
+    for (sweep, cell), cell_walls in cells.items():
+        got = [w for w in cell_walls if w is not None]
+        status = "complete" if len(got) == len(cell_walls) else "*incomplete*" if got else "*not run*"
         mean = f"{sum(got) / len(got):.0f}" if got else "-"
-        lines.append(f"| {sweep} | {cell} | {len(got)}/{len(walls)} | {mean} | {status} |")
+        lines.append(f"| {sweep} | {cell} | {len(got)}/{len(cell_walls)} | {mean} | {status} |")
+    lines += ["", "## What is left, per sweep (in the order the study runs them)", "",
+              f"Hours of the machine at {jobs} runs at a time: each run left costed at the mean training "
+              "seconds of the finished runs of its algorithm, model and env kind (evaluations and start-up "
+              "not counted); a run with no such finished run yet has no estimate.", "",
+              "| sweep | runs | finished | left | estimated hours left | runs left without an estimate |",
+              "|---|---|---|---|---|---|"]
+    rows = {}
+    for run, wall in walls.items():
+        row = rows.setdefault(run.sweep, [0, 0, 0.0, 0])  # runs, finished, estimated seconds, unknown
+        row[0] += 1
+        if wall is not None:
+            row[1] += 1
+        elif _cost_key(run) in costs:
+            row[2] += sum(costs[_cost_key(run)]) / len(costs[_cost_key(run)])
+        else:
+            row[3] += 1
+    for sweep, (n, fin, secs, unknown) in rows.items():
+        lines.append(f"| {sweep} | {n} | {fin} | {n - fin} | {secs / jobs / 3600:.1f} | {unknown} |")
+    n, fin, secs, unknown = (sum(r[i] for r in rows.values()) for i in range(4))
+    lines.append(f"| all | {n} | {fin} | {n - fin} | {secs / jobs / 3600:.1f} | {unknown} |")
     return "\n".join(lines) + "\n"
+
+
+def _cost_key(run: PlannedRun) -> tuple[str, str, str]:
+    """(algorithm, model, env kind) of a planned run: what its training time mostly depends on."""
+    got = dict(o.split("=", 1) for o in run.overrides)
+    env = got.get("env", "")
+    try:
+        defaults = (yaml.safe_load((ROOT / "conf" / "env" / f"{env}.yaml").read_text()) or {}).get("defaults", [])
+    except (OSError, yaml.YAMLError, AttributeError):
+        defaults = []
+    kind = next((d for d in defaults if isinstance(d, str) and d != "_self_"), env)
+    return got.get("algo", "dqn"), got.get("model", ""), kind
 
 
 def _wall_time(path: Path) -> float:

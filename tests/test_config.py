@@ -42,7 +42,8 @@ def test_every_shipped_algo_model_and_env_kind_validates(algo):
 
 
 @pytest.mark.parametrize("study", ["maze_dqn", "pacman_dqn", "maze_tau", "pacman_tau", "ppo", "maze_radius",
-                                   "pacman_radius", "pacman_noise", "dmlab_ppo", "first_edition/maze_dqn",
+                                   "pacman_radius", "pacman_noise", "pacman_noise_contest", "dmlab_ppo",
+                                   "first_edition/maze_dqn",
                                    "first_edition/pacman_small", "first_edition/ppo"])
 def test_the_reproduction_study_configs_validate(study):
     validate_config(cfg_of(f"+reproduce={study}", "algo=ppo" if "ppo" in study else "algo=dqn"))

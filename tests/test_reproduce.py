@@ -38,14 +38,14 @@ def test_every_sweep_composes_with_its_first_run(name):
 
 def test_a_sweep_expands_into_named_runs_seed_by_seed():
     runs = reproduce.plan(["maze_tau"])
-    assert len(runs) == 4 * 3 * 5 and len({r.name for r in runs}) == len(runs)
-    assert [r.seed for r in runs[:12]] == [0] * 12  # every cell's first seed before any second one
+    assert len(runs) == 3 * 3 * 5 and len({r.name for r in runs}) == len(runs)
+    assert [r.seed for r in runs[:9]] == [0] * 9  # every cell's first seed before any second one
     assert runs[0].name == "env=u_shape,model.tau=0.1,model=osfd_fixed,seed=0"  # Hydra's override_dirname
     assert runs[0].command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
                                "model.tau=0.1 seed=0")
-    assert len(reproduce.plan(["maze_tau"], seeds=2)) == 24
+    assert len(reproduce.plan(["maze_tau"], seeds=2)) == 18
     both = reproduce.plan(["pacman_tau", "maze_tau"])
-    assert {r.sweep for r in both[:15]} == {"pacman_tau"} and [r.seed for r in both[15:27]] == [0] * 12
+    assert {r.sweep for r in both[:15]} == {"pacman_tau"} and [r.seed for r in both[15:24]] == [0] * 9
 
 
 def test_where_picks_cells_and_a_bad_filter_names_what_there_is():
@@ -105,6 +105,16 @@ def test_a_committed_run_is_done_only_if_its_command_is_the_planned_one(tmp_path
     assert not reproduce.is_done(b, tmp_path)
     assert "total_frames: committed 100, the sweep file 320" in capsys.readouterr().out
     assert "| smoke | env=u_shape,model=ann | 1/2 | 0 | *incomplete* |" in text
+
+
+def test_progress_estimates_the_hours_left_from_finished_runs_of_the_same_kind(tmp_path):
+    smoke = reproduce.plan(["smoke"])  # two maze ann DQN runs
+    tau = reproduce.plan(["maze_tau"], seeds=1)  # nine osfd_fixed runs: no finished run of that model
+    (_plant(tmp_path, smoke[0]) / "eval.json").write_text('{"wall_time": 7200.0}')
+    text = reproduce.progress_markdown(smoke + tau, tmp_path, jobs=2)
+    assert "| smoke | 2 | 1 | 1 | 1.0 | 0 |" in text  # one run left, costed like the finished one, 2 at a time
+    assert "| maze_tau | 9 | 0 | 9 | 0.0 | 9 |" in text  # no estimate rather than a guess
+    assert "| all | 11 | 1 | 10 | 1.0 | 9 |" in text
 
 
 def test_publishing_copies_only_the_small_files_and_keeps_an_older_copy(tmp_path):

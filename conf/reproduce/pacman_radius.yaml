@@ -1,6 +1,7 @@
 # @package _global_
-# Tables 1-3(a) at radius 2 on mediumClassic (snn included: the paper's r=2 orderings), and the radius
-# question at 3 and 4 (radius 1: pacman_dqn).
+# The paper's radius question on mediumClassic: ann, drqn and osfd at radius 2, 3 and 4 (radius 1:
+# pacman_dqn). The claim: OSFD's advantage is largest under the smallest window. (The paper's r=2 rows
+# are DDQN/PPO columns of table 2, not DQN ones: the T=4 SNN is in no radius claim, so not run here.)
 defaults:
   - _dqn
 hydra:
@@ -8,5 +9,5 @@ hydra:
     params:
       env: mediumClassic
       env.radius: 2,3,4
-      model: drqn,ann,snn,osfd
+      model: drqn,ann,osfd
       seed: range(5)
