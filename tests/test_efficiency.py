@@ -8,7 +8,7 @@ from test_report import make_run
 
 from osfd_torchrl.report import ReportError, load_run, scan_runs, write_report
 from osfd_torchrl.report.collect import find_random, find_runs, load_random
-from osfd_torchrl.report.efficiency import auc, pacman_threshold, reaches, thresholds
+from osfd_torchrl.report.efficiency import auc, late_training, pacman_threshold, reaches, thresholds
 from osfd_torchrl.report.paper import comparison_markdown, write_comparison
 
 PACMAN = {"kind": "pacman", "layout": "mediumClassic", "label": "pacman-mediumClassic", "noise": 0.0}
@@ -167,3 +167,16 @@ def test_a_malformed_random_baseline_is_named_and_left_out(tmp_path):
     assert [b.path.name for b in found] == ["good.json"] and found[0].returns == [1.0, 2.0]
     assert [str(w.message).split("/")[-1].split(":")[0] for w in caught] == ["broken.json", "empty.json"]
     assert all(str(w.message).startswith("random baseline skipped: ") for w in caught)
+
+
+def test_the_greedy_final_policy_is_shown_beside_the_last_fifth_of_training(tmp_path):
+    # training return/success 0.1 early, then 0.8 and 1.0 in the last fifth (frames >= 8000 of 10000)
+    rows = ((2000, 0.1), (7000, 0.1), (8000, 0.8), (10000, 1.0))
+    make_run(tmp_path, "drqn0", family="drqn", seed=0, ret=0.2, rows=rows)
+    make_run(tmp_path, "drqn1", family="drqn", seed=1, ret=0.4, rows=rows)
+    make_run(tmp_path, "drqn2", family="drqn", seed=2, ret=None, rows=rows)  # unfinished: not counted
+    runs = find_runs(tmp_path)
+    assert late_training(runs[0]) == pytest.approx(0.9) and late_training(runs[0], "success_rate") == 0.9
+    text = comparison_markdown(runs)
+    row = row_of(text, "| maze-u_shape r=1 | dqn-drqn | 2 |")
+    assert row.endswith("| 0.300 ± 0.100 | 0.900 ± 0.000 | 0.300 ± 0.100 | 0.900 ± 0.000 |")

@@ -43,6 +43,20 @@ def run_success_auc(run: Run) -> float | None:
     return auc(run.curve, "success_rate") if run.finished else None
 
 
+LATE = 0.2  # the last fifth of a run's frames: "late in training"
+
+
+def late_training(run: Run, column: str = "return_mean") -> float | None:
+    """Mean of the training log's ``column`` (its running episode return, or success rate) over the rows of
+    the last ``LATE`` of the run's frames: the exploring policy at the end, beside the greedy final one.
+    None for an unfinished run or one whose log has no such rows."""
+    if not run.finished or not run.metrics:
+        return None
+    last = max(r["frames"] for r in run.metrics)
+    vals = [r[column] for r in run.metrics if r["frames"] >= (1 - LATE) * last and column in r]
+    return float(np.mean(vals)) if vals else None
+
+
 @dataclass(frozen=True)
 class Threshold:
     """A cell's sample-efficiency threshold: reached at the first curve point with ``column >= value``."""

@@ -23,10 +23,12 @@ import numpy as np
 from .collect import RandomBaseline, Run, find_random, find_runs
 from .efficiency import (
     CENSORED,
+    LATE,
     Reach,
     Threshold,
     efficiency_table,
     fmt_reach,
+    late_training,
     reached,
     reaches,
     run_auc,
@@ -291,6 +293,35 @@ def _energy_section(runs: list[Run]) -> list[str]:
             _table(["domain", "method", "ours µJ", "ours / ANN", "paper µJ (table 1)", "paper / ANN"], rows), ""]
 
 
+def _final_success(run: Run) -> float | None:
+    return float(run.eval["success_rate"]) if run.finished and "success_rate" in run.eval else None
+
+
+def _greedy_vs_training_section(runs: list[Run]) -> list[str]:
+    """Per cell: the greedy final policy beside the training episodes of the last ``LATE`` of the frames
+    (the same network, exploring: epsilon-greedy for DQN, sampled actions for PPO)."""
+    columns = [cell_values(runs, final_mean), cell_values(runs, late_training),
+               cell_values(runs, _final_success), cell_values(runs, lambda r: late_training(r, "success_rate"))]
+    rows = []
+    for key in sorted(columns[0]):
+        if key not in columns[1]:
+            continue
+        vals = [fmt_value(*mean_std(c[key])) if key in c else "-" for c in columns]
+        rows.append([key[0], key[1], str(len(columns[0][key])), *vals])
+    if not rows:
+        return []
+    late = f"last {LATE:.0%} of the frames"
+    return ["## The greedy final policy beside the last training episodes", "",
+            "The final evaluation is greedy (deterministic); the training episodes of the " + late + " are the "
+            "same network exploring (epsilon-greedy for DQN, at its final epsilon; sampled actions for PPO), from "
+            "the training log (`metrics.csv`'s running return and success rate). A greedy policy far below its "
+            "own training episodes has values good enough to act on with a little noise but gets stuck without "
+            "it (loops); one below them both has not learned the task. Mean ± std over seeds; not a claim of "
+            "the paper, a reading aid for the tables above.", "",
+            _table(["env", "method", "n", "greedy final return", f"training return ({late})",
+                    "greedy final success", f"training success ({late})"], rows), ""]
+
+
 RANDOM_VERDICT = {"supported": "above random", "contradicted": "below random", "not resolved": "not resolved"}
 
 
@@ -394,7 +425,8 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
     ths = thresholds(runs)
     parts = _cells_section(scores) + _claims_section(scores) + _auc_claims_section(runs)
     parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
-    parts += _energy_section(runs) + _random_section(scores, baselines or []) + _sweep_section(runs)
+    parts += _energy_section(runs) + _random_section(scores, baselines or []) + _greedy_vs_training_section(runs)
+    parts += _sweep_section(runs)
     return "\n".join(parts) + "\n"
 
 
