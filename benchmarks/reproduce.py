@@ -176,8 +176,9 @@ def is_done(run: PlannedRun, runs_dir: Path, quiet: bool = False) -> bool:
 
 
 def publish(work: Path, target: Path) -> None:
-    """Copy a finished run's small files to ``target`` whole: into a temp dir, then one rename."""
-    tmp = target.with_name(target.name + ".incoming")
+    """Copy a finished run's small files to ``target`` whole: into a temp dir, then one rename. The temp dir
+    and an older copy set aside are hidden (a leading dot): the report reads no hidden directory."""
+    tmp = target.with_name(f".{target.name}.incoming")
     if tmp.exists():
         shutil.rmtree(tmp)  # our own half-copied temp from a killed call
     tmp.mkdir(parents=True)
@@ -185,7 +186,7 @@ def publish(work: Path, target: Path) -> None:
         if (work / f).exists():
             shutil.copy2(work / f, tmp / f)
     if target.exists():  # an older copy made by another command (is_done said so): kept beside, not lost
-        target.rename(target.with_name(f"{target.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}"))
+        target.rename(target.with_name(f".{target.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}"))
     tmp.rename(target)
 
 

@@ -49,12 +49,20 @@ def test_frames_to_threshold_counts_a_censored_run_at_its_budget(tmp_path):
     assert "## Frames to threshold" in text and "1/2" in row_of(text, "| maze-u_shape r=1 | dqn-osfd |", "lower")
 
 
-def test_the_pacman_threshold_is_midway_between_the_ann_dqns_start_and_final_return(tmp_path):
+def test_a_threshold_touched_once_is_not_reached(tmp_path):
+    make_run(tmp_path, "osfd0", seed=0, ret=0.0, curve=maze_curve([0, 1.0, 0.0, 1.0, 0.0]))  # swings: never held
+    make_run(tmp_path, "osfd1", seed=1, ret=1.0, curve=maze_curve([0, 1.0, 0.0, 1.0, 1.0]))  # held from 3000
+    runs = find_runs(tmp_path)
+    got = reaches(runs, thresholds(runs))[("maze-u_shape r=1", "dqn-osfd")]
+    assert [(x.frames, x.reached) for x in got] == [(4000, False), (3000, True)]
+
+
+def test_the_pacman_threshold_is_midway_between_the_ann_dqns_first_and_last_curve_points(tmp_path):
     for seed, (start, final) in enumerate([(-400, 100), (-300, 200)]):
         make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=final, env=PACMAN,
                  curve=[(0, 0, start, None), (1000, 5, final, None)])
     make_run(tmp_path, "osfd0", ret=0.0, env=PACMAN, curve=[(0, 0, -450, None), (500, 2, -120, None),
-                                                            (1000, 4, -90, None)])
+                                                            (1000, 4, -90, None), (1500, 6, -80, None)])
     runs = find_runs(tmp_path)
     th = thresholds(runs)["pacman-mediumClassic r=1"]
     assert th.column == "mean" and th.value == pytest.approx(-100)  # (mean(-400, -300) + mean(100, 200)) / 2
@@ -63,7 +71,7 @@ def test_the_pacman_threshold_is_midway_between_the_ann_dqns_start_and_final_ret
     assert [(x.frames, x.reached) for x in osfd] == [(1000, True)]
     ann = [r for r in runs if r.method == "dqn-ann"]
     for r in ann:
-        r.eval["mean"] = -500  # an ANN that did not learn: no threshold rather than one below its start
+        r.curve[-1]["mean"] = -500  # an ANN that did not learn: no threshold rather than one below its start
     assert pacman_threshold(ann).value is None and "not above" in pacman_threshold(ann).how
     assert pacman_threshold([]).value is None
 
@@ -74,12 +82,23 @@ def test_the_table_1_claim_is_judged_as_training_seconds_to_the_threshold(tmp_pa
         make_run(tmp_path, f"osfd{seed}", seed=seed, ret=1.0, env=s_shape,
                  curve=maze_curve([0, 1, 1], wall=10 + seed))
         make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=1.0, env=s_shape,
-                 curve=maze_curve([0, 0, 1], wall=30 + seed))  # reaches at the second point: 60+ s
+                 curve=maze_curve([0, 0, 1, 1], wall=30 + seed))  # reaches at the third point: 60+ s
     text = comparison_markdown(find_runs(tmp_path))
     row = row_of(text, "less wall time than dqn-ann")
     assert row.startswith("| maze-s_shape r=1 |") and row.endswith("| supported |") and "+51.5 [" in row
     assert "| maze-s_shape r=1 | dqn-osfd | 12 ± 1 | 4/4 | 2.4 |" in text
     assert "## Sample efficiency: the paper's orderings judged by AUC" in text
+
+
+def test_a_censored_osfd_run_leaves_its_lead_unresolved(tmp_path):
+    s_shape = {"task": "s_shape", "label": "maze-s_shape"}
+    for seed in range(4):  # OSFD's seed 3 never holds the threshold: its 20 s are a lower bound
+        make_run(tmp_path, f"osfd{seed}", seed=seed, ret=1.0, env=s_shape,
+                 curve=maze_curve([0, 1, 1] if seed < 3 else [0, 0, 0], wall=10))
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=1.0, env=s_shape,
+                 curve=maze_curve([0, 0, 1, 1], wall=30 + seed))
+    row = row_of(comparison_markdown(find_runs(tmp_path)), "less wall time than dqn-ann")
+    assert "[+" in row and row.endswith("| not resolved |")  # the interval alone would say supported
 
 
 def radius_runs(tmp_path, leads):

@@ -13,8 +13,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from test_report import make_run
 from test_train import cfg_of
 
+from osfd_torchrl.report.collect import find_runs
 from osfd_torchrl.training.faults import ENV
 from osfd_torchrl.training.metrics import read_metrics
 
@@ -127,8 +129,17 @@ def test_publishing_copies_only_the_small_files_and_keeps_an_older_copy(tmp_path
     (target / "eval.json").write_text("old")
     reproduce.publish(work, target)
     assert sorted(p.name for p in target.iterdir()) == sorted(reproduce.KEEP)
-    (older,) = target.parent.glob("r.replaced-*")
+    (older,) = target.parent.glob(".r.replaced-*")  # hidden: kept, but no run of the report
     assert (older / "eval.json").read_text() == "old"
+
+
+def test_a_replaced_run_is_kept_but_reported_once(tmp_path):
+    runs = tmp_path / "runs" / "maze_dqn"
+    make_run(runs, "env=u_shape,model=osfd,seed=0", ret=0.2)
+    make_run(tmp_path / "work", "new", ret=0.9)
+    reproduce.publish(tmp_path / "work" / "new", runs / "env=u_shape,model=osfd,seed=0")
+    (run,) = find_runs(tmp_path / "runs")  # the older copy would be a second seed 0 of the cell
+    assert run.eval["mean"] == 0.9 and len(list(runs.glob(".*replaced-*"))) == 1
 
 
 def test_a_run_killed_before_its_first_checkpoint_is_set_aside_not_deleted(tmp_path):

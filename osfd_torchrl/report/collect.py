@@ -123,7 +123,10 @@ def scan_runs(root: Path) -> tuple[list[Run], list[Skipped]]:
     root = Path(root)
     if not root.exists():
         raise ReportError(f"{root}: no such directory")
-    dirs = sorted({p.parent for p in root.rglob("config.yaml") if ".hydra" not in p.parts})
+    # a hidden directory holds no run to report: Hydra's own (.hydra), and what the study driver keeps
+    # out of the way (an older copy it replaced, its temp copy)
+    dirs = sorted({p.parent for p in root.rglob("config.yaml")
+                   if not any(part.startswith(".") for part in p.relative_to(root).parts[:-1])})
     if not dirs:
         raise ReportError(f"{root}: no run found (a run directory holds config.yaml)")
     runs, skipped = [], []

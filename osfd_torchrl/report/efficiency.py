@@ -5,9 +5,11 @@ A run's curve holds the greedy policy's evaluation every ``eval.interval`` frame
 finished runs count (an unfinished run's curve stops early). The AUC is the mean evaluation return over
 training: the trapezoidal area under ``mean`` against ``frames`` over the curve's frame span. A threshold
 is per env cell (``Run.env``): on the maze a success rate of ``MAZE_SUCCESS``, on Pac-Man the return
-midway between the ANN DQN's untrained policy (its frame-0 curve point) and its final evaluation, means
-over the cell's ANN seeds. A run whose curve never reaches it is *censored*: it counts at its last curve
-point, a lower bound of its true frames and seconds.
+midway between the ANN DQN's untrained policy (its frame-0 curve point) and its last curve point, means
+over the cell's ANN seeds. A run reaches it at the first curve point where it is met and still met at the
+next point (``HOLD`` points in a row: one lucky 5-episode evaluation of a policy that swings between 0%
+and 100% is not a policy that has learned). A run whose curve never reaches it is *censored*: it counts
+at its last curve point, a lower bound of its true frames and seconds.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from .collect import Run
 from .tables import _table, fmt_value, grouped, mean_std
 
 MAZE_SUCCESS = 0.9
+HOLD = 2  # curve points in a row at the threshold
 ANN = "dqn-ann"  # the Pac-Man threshold's reference method
 
 
@@ -59,7 +62,8 @@ def late_training(run: Run, column: str = "return_mean") -> float | None:
 
 @dataclass(frozen=True)
 class Threshold:
-    """A cell's sample-efficiency threshold: reached at the first curve point with ``column >= value``."""
+    """A cell's sample-efficiency threshold: reached at the first of ``HOLD`` curve points in a row with
+    ``column >= value``."""
 
     column: str | None  # the curve column compared with ``value``
     value: float | None  # None: the cell has no threshold, ``how`` says why
@@ -76,19 +80,20 @@ class Reach:
 
 
 def pacman_threshold(ann: list[Run]) -> Threshold:
-    """Midway between the ANN DQN runs' mean frame-0 curve return and their mean final evaluation."""
+    """Midway between the ANN DQN runs' mean frame-0 curve return and their mean last curve return (the
+    same evaluation protocol as every other curve point)."""
     ann = [r for r in ann if r.finished and r.curve and r.curve[0]["frames"] == 0 and "mean" in r.curve[0]]
     if not ann:
         return Threshold("mean", None, "no threshold: no finished ANN DQN run with an evaluation curve in this cell")
     start = float(np.mean([r.curve[0]["mean"] for r in ann]))
-    final = float(np.mean([r.eval["mean"] for r in ann]))
+    final = float(np.mean([r.curve[-1]["mean"] for r in ann]))
     seeds = f"means over {len(ann)} ANN DQN seed{'s' * (len(ann) > 1)}"
     if final <= start:  # a midpoint below the untrained policy would count every run as reaching it at once
         return Threshold("mean", None, f"no threshold: the ANN DQN's final return {final:.2f} is not above its "
-                                       f"untrained return {start:.2f} ({seeds})")
+                                       f"untrained return {start:.2f} (curve points; {seeds})")
     value = (start + final) / 2
     return Threshold("mean", value, f"return ≥ {value:.2f}, midway between the ANN DQN's untrained policy "
-                                    f"({start:.2f}, frame 0 of its curve) and its final evaluation ({final:.2f}); "
+                                    f"({start:.2f}, frame 0 of its curve) and its last curve point ({final:.2f}); "
                                     f"{seeds}")
 
 
@@ -109,10 +114,12 @@ def thresholds(runs: list[Run]) -> dict[str, Threshold]:
 
 
 def reach(curve: list[dict[str, float]], th: Threshold) -> Reach | None:
-    """The first curve point at or above the threshold, else the last one (censored); None without either."""
+    """The first of ``HOLD`` curve points in a row at or above the threshold, else the last point (censored);
+    None without either."""
     if th.value is None or not any(th.column in row for row in curve):
         return None
-    hit = next((row for row in curve if row.get(th.column, -np.inf) >= th.value), None)
+    met = [row.get(th.column, -np.inf) >= th.value for row in curve]
+    hit = next((curve[i] for i in range(len(curve) - HOLD + 1) if all(met[i:i + HOLD])), None)
     row = hit or curve[-1]
     return Reach(row["frames"], row.get("wall_time", float("nan")), hit is not None)
 
@@ -184,5 +191,6 @@ def efficiency_section(runs: list[Run]) -> list[str]:
         "From each finished run's `eval_curve.csv` (the greedy policy evaluated every `eval.interval` frames, from "
         "the untrained policy at frame 0). AUC: the mean evaluation return (and success rate) over training, the "
         "trapezoidal area under the curve divided by its frame span; mean ± std over seeds. Frames and training "
-        "seconds (evaluations excluded) to the first curve point at the cell's threshold. " + CENSORED, "",
+        f"seconds (evaluations excluded) to the first of {HOLD} curve points in a row at the cell's threshold. "
+        + CENSORED, "",
         "Thresholds:", "", *threshold_notes(ths), "", table, ""]

@@ -1,10 +1,11 @@
-"""Our runs beside the paper's numbers, and the paper's claims checked with bootstrap intervals.
+"""Our runs beside the paper's numbers, and the paper's claims checked with Welch t intervals.
 
 ``write_comparison(runs_dir, out)`` writes ``comparison.md``: per table cell our mean ± std over seeds next
-to the paper's, then every pairwise claim the paper makes ("OSFD-DQN beats DQN on X", "adaptive tau beats
-fixed tau = 0.5 on X", ...) with the difference of our seed means and its 95% bootstrap interval (seeds
-resampled within each method, 10,000 draws, fixed generator). A claim is *supported* when the interval lies
-above 0, *contradicted* when it lies below, *not resolved* otherwise (and not judged with one seed a side).
+to the paper's, then every pairwise ordering of the paper's tables ("OSFD-DQN beats DQN on X", "adaptive tau
+beats fixed tau = 0.5 on X", ...) with the difference of our seed means and its 95% interval (``stats``:
+Welch's t interval). A claim is *tied* when the interval lies inside the env's margin of practical
+equivalence, else *supported* when it lies above 0, *contradicted* when below, *not resolved* otherwise (and
+not judged with one seed a side); each tally also says what holds after Holm's correction over its claims.
 
 Then sample efficiency from the runs' evaluation curves (``efficiency``): the same orderings judged by the
 AUC, frames to a threshold, and table 1's "trains faster" as training seconds to that threshold; the final
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 from collections import Counter, defaultdict
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +25,7 @@ import numpy as np
 from .collect import RandomBaseline, Run, find_random, find_runs
 from .efficiency import (
     CENSORED,
+    HOLD,
     LATE,
     Reach,
     Threshold,
@@ -35,6 +38,7 @@ from .efficiency import (
     threshold_notes,
     thresholds,
 )
+from .stats import Contrast, holm, margin_for, verdict, welch_contrast
 from .tables import _table, cell_values, final_mean, fmt_value, mean_std, sweep_cells
 
 # (our env label, our method label) -> (paper mean, paper std, where in the paper)
@@ -83,17 +87,18 @@ def paper_cells() -> dict[tuple[str, str], tuple[float, float | None, str]]:
 
 
 def paper_claims() -> list[tuple[str, str, str]]:
-    """(env, the better method per the paper, the other) for each OSFD-vs-baseline pair the paper reports.
+    """(env, the better method per the paper, the other) for each OSFD-vs-baseline pair of the paper's tables
+    (3(a), 3(b), 2) in the envs we run: 46 orderings.
 
-    Where the paper has both numbers, the better one is whichever the paper's table puts higher (the
-    paper's OSFD does not win every cell); mediumClassic at r=2 (DQN) and the room's tau ablation have no
-    numbers in the paper, so there the ordering is the text's general claim.
+    The better one is whichever the paper's table puts higher (the paper's OSFD does not win every cell).
+    Orderings only the text implies (DQN at mediumClassic r=2, tau on the room maze: no numbers in the
+    paper; the first edition counted them, 52 in all) are not claims here.
     """
     paper = paper_cells()
     pairs = []
-    for env in [f"maze-{t} r=1" for t in MAZE] + list(PACMAN) + ["pacman-mediumClassic r=2"]:
+    for env in [f"maze-{t} r=1" for t in MAZE] + list(PACMAN):
         pairs += [(env, "dqn-osfd", other) for other in ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)")]
-    for env in [*TAU, "maze-room r=1"]:  # room: not in table 3(b); the text says adaptive beats every fixed tau
+    for env in TAU:
         pairs += [(env, "dqn-osfd", f"dqn-osfd_fixed (tau={tau})") for tau in (0.1, 0.5, 0.9)]
     pairs += [(env, "ppo-osfd", "ppo-ann") for env in PPO]
     claims = []
@@ -103,46 +108,43 @@ def paper_claims() -> list[tuple[str, str, str]]:
     return claims
 
 
-def bootstrap_contrast(groups: list[list[float]], weights: tuple[float, ...], reps: int = 10_000, seed: int = 0
-                       ) -> tuple[float, float, float]:
-    """``sum_i w_i * mean(group_i)`` and its 95% percentile interval, resampling seeds within each group."""
-    rng = np.random.default_rng(seed)
-    point, draws = 0.0, np.zeros(reps)
-    for group, w in zip(groups, weights):
-        x = np.asarray(group, dtype=float)
-        point += w * x.mean()
-        draws += w * x[rng.integers(0, len(x), (reps, len(x)))].mean(1)
-    lo, hi = np.percentile(draws, [2.5, 97.5])
-    return float(point), float(lo), float(hi)
+@dataclass(frozen=True)
+class Judged:
+    """A claim's contrast as text with its interval, its verdict (None: a side has one seed) and the
+    contrast itself (None likewise)."""
+
+    text: str
+    verdict: str | None
+    contrast: Contrast | None = None
 
 
-def bootstrap_diff(a: list[float], b: list[float], reps: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
-    """Difference of means a - b and its 95% percentile interval, resampling seeds within each group."""
-    return bootstrap_contrast([a, b], (1, -1), reps, seed)
-
-
-def verdict(lo: float, hi: float) -> str:
-    return "supported" if lo > 0 else "contradicted" if hi < 0 else "not resolved"
-
-
-def judge(groups: list[list[float]], weights: tuple[float, ...], digits: int = 3) -> tuple[str, str | None]:
-    """The contrast of the groups' means as text with its interval, and the verdict; where a group has one
-    value, no interval can be drawn: the point alone and no verdict (None)."""
+def judge(groups: list[list[float]], weights: tuple[float, ...], digits: int = 3, margin: float = 0.0) -> Judged:
+    """The contrast of the groups' means with its Welch interval and verdict (``margin``: the env's margin
+    of practical equivalence, 0 for none); where a group has one value, the point alone and no verdict."""
     if min(len(g) for g in groups) < 2:
         point = sum(w * float(np.mean(g)) for g, w in zip(groups, weights))
-        return f"{point:+.{digits}f}", None
-    d, lo, hi = bootstrap_contrast(groups, weights)
-    return f"{d:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}]", verdict(lo, hi)
+        return Judged(f"{point:+.{digits}f}", None)
+    c = welch_contrast(groups, weights)
+    return Judged(f"{c.point:+.{digits}f} [{c.lo:+.{digits}f}, {c.hi:+.{digits}f}]", verdict(c.lo, c.hi, margin), c)
 
 
-def tally(verdicts: list[str | None], what: str = "claims with runs on both sides",
+def tally(judged: list[Judged], what: str = "claims with runs on both sides",
           words: dict[str, str] | None = None) -> str:
-    """"Of n claims ...: s supported, c contradicted, u not resolved at this budget." (unjudged ones, None,
-    left out); ``words`` renames the verdicts."""
-    t = Counter(v for v in verdicts if v)
-    w = {v: v for v in ("supported", "contradicted", "not resolved")} | (words or {})
-    return (f"Of {sum(t.values())} {what}: {t['supported']} {w['supported']}, {t['contradicted']} "
-            f"{w['contradicted']}, {t['not resolved']} {w['not resolved']} at this budget.")
+    """"Of n claims ...: s supported, c contradicted, t tied, u not resolved at this budget; after Holm's
+    correction over the n: ..." (unjudged ones, one seed a side, left out); ``words`` renames the verdicts."""
+    done = [j for j in judged if j.verdict]
+    t = Counter(j.verdict for j in done)
+    w = {v: v for v in ("supported", "contradicted", "tied", "not resolved")} | (words or {})
+    tied = f", {t['tied']} {w['tied']} (within the margin)" if t["tied"] else ""
+    text = (f"Of {len(done)} {what}: {t['supported']} {w['supported']}, {t['contradicted']} "
+            f"{w['contradicted']}{tied}, {t['not resolved']} {w['not resolved']} at this budget.")
+    if len(done) > 1:
+        keep = holm([j.contrast.p for j in done])
+        up = sum(k and j.verdict == "supported" for k, j in zip(keep, done))
+        down = sum(k and j.verdict == "contradicted" for k, j in zip(keep, done))
+        text += (f" With Holm's correction over these {len(done)} (family-wise 5%): {up} {w['supported']}, "
+                 f"{down} {w['contradicted']}.")
+    return text
 
 
 def _cells_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
@@ -155,33 +157,40 @@ def _cells_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
                      fmt_value(p[0], p[1]) + f" ({p[2]})" if p else "-"])
     return ["# Reproduction: our runs beside the paper", "",
             "Final policy, 20 deterministic episodes per run; mean ± std over seeds (ours: population std; "
-            "the paper: 10 seeds).", "", _table(["env", "method", "ours", "paper"], rows), ""]
+            "the paper: 10 seeds). The paper's Pac-Man rows of table 3(a) are read as radius 1; its table 1 gives "
+            "other means for mediumClassic at r=1 (DQN -123.4, DRQN -24.3, DSQN -141.3, OSFD-DQN -12.6: the same "
+            "ordering), so the paper's values there are uncertain.", "",
+            _table(["env", "method", "ours", "paper"], rows), ""]
 
 
 def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool) -> tuple[list[list[str]], list]:
-    """A row per paper claim with runs on both sides, and the verdicts (None: too few seeds)."""
+    """A row per paper claim with runs on both sides, and their ``Judged``."""
     paper = paper_cells()
     rows, verdicts = [], []
     for env, win, lose in paper_claims():
         a, b = scores.get((env, win)), scores.get((env, lose))
         if not a or not b:
             continue
-        diff, v = judge([a, b], (1, -1))
-        verdicts.append(v)
+        j = judge([a, b], (1, -1), margin=margin_for(env))
+        verdicts.append(j)
         pa, pb = paper.get((env, win)), paper.get((env, lose))
         paper_diff = [f"{pa[0] - pb[0]:+.3f}" if pa and pb else "(ordering in the text)"] if with_paper else []
-        rows.append([env, f"{win} > {lose}", *paper_diff, diff, v or "too few seeds"])
+        rows.append([env, f"{win} > {lose}", *paper_diff, j.text, j.verdict or "too few seeds"])
     return rows, verdicts
 
 
 def _claims_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
     rows, verdicts = _judged_claims(scores, with_paper=True)
     return ["## The paper's orderings, tested", "",
-            "Difference of seed means (winner per the paper minus the other) with a 95% bootstrap interval. "
-            + tally(verdicts), "",
+            f"The paper's tables make {len(paper_claims())} orderings in the envs this project runs. Difference of "
+            "seed means (winner per the paper minus the other) with its 95% Welch t interval; "
+            + MARGIN_NOTE + " " + tally(verdicts), "",
             _table(["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"], rows), ""]
 
 
+MARGIN_NOTE = ("*tied*: the interval lies inside the margin of practical equivalence, ±0.01 of return on the maze and "
+               "MiniWorld (one percentage point of success), ±10 on Pac-Man (one food pellet): the paper's claimed "
+               "difference is not there, whatever the sign.")
 NO_CURVES = "No curves: no finished run has an `eval_curve.csv` (`eval.interval` > 0 writes one)."
 
 
@@ -196,7 +205,7 @@ def _auc_claims_section(runs: list[Run]) -> list[str]:
     return title + [
         "The same orderings (the paper states them of the final policy) judged by each run's AUC: the mean "
         "evaluation return over training (trapezoidal area under `eval_curve.csv`'s return over its frame span). "
-        "Difference of seed means, winner per the paper minus the other, 95% bootstrap interval. "
+        "Difference of seed means, winner per the paper minus the other, 95% Welch t interval; the same margins. "
         + tally(verdicts), "", _table(["env", "paper's claim", "AUC difference [95% CI]", "verdict"], rows), ""]
 
 
@@ -205,7 +214,8 @@ def _threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
     if table is None:
         return []
     return ["## Frames to threshold", "",
-            "Per run, the first point of its evaluation curve at the cell's threshold: its frames and its training "
+            f"Per run, the first of {HOLD} points in a row of its evaluation curve at the cell's threshold (held, not "
+            "touched once): its frames and its training "
             "seconds (evaluations excluded); mean ± std over seeds. " + CENSORED, "",
             "Thresholds:", "", *threshold_notes(ths), "", table, ""]
 
@@ -233,16 +243,26 @@ def _wall_to_threshold(env: str, hours: tuple[float, ...], rch: dict[tuple[str, 
     """One env of table 1: a row per method (seconds to the threshold) and a claim row per baseline."""
     rows = [[env, m, fmt_reach(rch[(env, m)], "wall_time"), reached(rch[(env, m)]), f"{h}"]
             for m, h in zip(DQN_METHODS, hours) if rch.get((env, m))]
-    osfd = [x.wall_time for x in rch.get((env, "dqn-osfd"), [])]
+    osfd = rch.get((env, "dqn-osfd"), [])
     claims, verdicts = [], []
     for other, h in zip(DQN_METHODS[:3], hours):
-        theirs = [x.wall_time for x in rch.get((env, other), [])]
+        theirs = rch.get((env, other), [])
         if osfd and theirs:
-            diff, v = judge([theirs, osfd], (1, -1), digits=1)
-            verdicts.append(v)
+            j = censored_judge(theirs, osfd)
+            verdicts.append(j)
             claims.append([env, f"dqn-osfd reaches the threshold in less wall time than {other}",
-                           f"{h - hours[3]:+.1f} h", diff, v or "too few seeds"])
+                           f"{h - hours[3]:+.1f} h", j.text, j.verdict or "too few seeds"])
     return rows, claims, verdicts
+
+
+def censored_judge(slower: list[Reach], faster: list[Reach]) -> Judged:
+    """"``faster`` reaches the threshold in less training time than ``slower``", judged on seconds, where a
+    censored run's seconds are a lower bound: a censored ``faster`` run can only be slower than it looks, so
+    it voids a *supported*; a censored ``slower`` run voids a *contradicted*."""
+    j = judge([[x.wall_time for x in slower], [x.wall_time for x in faster]], (1, -1), digits=1)
+    void = ((j.verdict == "supported" and not all(x.reached for x in faster))
+            or (j.verdict == "contradicted" and not all(x.reached for x in slower)))
+    return Judged(j.text, "not resolved", j.contrast) if void else j
 
 
 def _time_to_threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
@@ -259,22 +279,26 @@ def _time_to_threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> li
     parts = ["## Training time to the threshold (table 1, \"trains faster\")", "",
              "Training seconds (evaluations excluded) to the cell's threshold (see \"Frames to threshold\"), not "
              "seconds per frame: a method that learns in fewer frames counts as faster. " + CENSORED + " A censored "
-             "OSFD run makes its lead look larger than it is; a censored other run, smaller.", ""]
+             "OSFD run makes its lead look larger than it is (so it leaves a lead unresolved); a censored other run, "
+             "smaller (so it leaves a deficit unresolved).", ""]
     parts += [*notes, ""] if notes else []
     parts += [_table(["env", "method", "training s to threshold", "reached", "paper h (whole run)"], rows), ""
               ] if rows else []
     if claims:
-        parts += ["The other method's seconds minus OSFD's, 95% bootstrap interval. " + tally(verdicts), "",
+        parts += ["The other method's seconds minus OSFD's, 95% Welch t interval. " + tally(verdicts), "",
                   _table(["env", "claim", "paper (other - OSFD)", "ours s (other - OSFD) [95% CI]", "verdict"],
                          claims), ""]
     return parts
 
 
 def _energy_section(runs: list[Run]) -> list[str]:
-    # Energy depends on the input size, so it is averaged per domain (maze, pacman), not over everything.
+    # Energy depends on the input size, so it is averaged per domain (maze, pacman) over table 1's setting
+    # (radius 1, no noise), not over the radius and noise sweeps' other inputs.
     energy: dict[tuple[str, str], list[float]] = defaultdict(list)
     for r in runs:
-        if r.finished and "energy" in r.eval and r.method in PAPER_ENERGY:
+        env = r.config["env"]
+        if (r.finished and "energy" in r.eval and r.method in PAPER_ENERGY and env.get("radius") == 1
+                and not env.get("noise")):
             domain = r.config["env"].get("kind", r.env_base)
             energy[(domain, r.method)].append(r.eval["energy"]["energy_pj_per_decision"] * 1e-6)
     rows = []
@@ -289,7 +313,7 @@ def _energy_section(runs: list[Run]) -> list[str]:
                          f"{paper_uj / PAPER_ENERGY['dqn-ann']:.3f}"])
     if not rows:
         return []
-    return ["## Energy per decision (DQN runs, evaluation episodes, measured spikes)", "",
+    return ["## Energy per decision (DQN runs at radius 1 without noise, evaluation episodes, measured spikes)", "",
             _table(["domain", "method", "ours µJ", "ours / ANN", "paper µJ (table 1)", "paper / ANN"], rows), ""]
 
 
@@ -322,7 +346,8 @@ def _greedy_vs_training_section(runs: list[Run]) -> list[str]:
                     "greedy final success", f"training success ({late})"], rows), ""]
 
 
-RANDOM_VERDICT = {"supported": "above random", "contradicted": "below random", "not resolved": "not resolved"}
+RANDOM_VERDICT = {"supported": "above random", "contradicted": "below random", "tied": "as random",
+                  "not resolved": "not resolved"}
 
 
 def _random_section(scores: dict[tuple[str, str], list[float]], baselines: list[RandomBaseline]) -> list[str]:
@@ -335,17 +360,18 @@ def _random_section(scores: dict[tuple[str, str], list[float]], baselines: list[
         rnd = pooled.get(env)
         if not rnd:
             continue
-        diff, v = judge([ours, rnd], (1, -1))
-        verdicts.append(v)
+        j = judge([ours, rnd], (1, -1), margin=margin_for(env))
+        verdicts.append(j)
         rows.append([env, method, str(len(ours)), fmt_value(float(np.mean(ours))),
-                     f"{fmt_value(*mean_std(rnd))} ({len(rnd)} episodes)", diff,
-                     RANDOM_VERDICT.get(v, "too few seeds")])
+                     f"{fmt_value(*mean_std(rnd))} ({len(rnd)} episodes)", j.text,
+                     RANDOM_VERDICT.get(j.verdict, "too few seeds")])
     if not rows:
         return []
     return ["## Learning above random", "",
             "The final policy's mean return minus a uniform-random policy's on the same env cell "
-            "(`random/*.json`), with a 95% bootstrap interval (the method's seeds and the random policy's episodes "
-            "resampled). " + tally(verdicts, "cells with a random baseline", RANDOM_VERDICT), "",
+            "(`random/*.json`), with a 95% Welch t interval (the method's seeds against the random policy's "
+            "episodes); *as random*: inside the margin of practical equivalence. "
+            + tally(verdicts, "cells with a random baseline", RANDOM_VERDICT), "",
             _table(["env", "method", "n", "ours", "random (mean ± std)", "ours - random [95% CI]", "verdict"], rows),
             ""]
 
@@ -388,21 +414,24 @@ def _sweep_claims(runs: list[Run], key: str, others: tuple[str, ...], measures: 
                 if ends is None:
                     continue
                 claim, *sides = _sweep_columns(key, other, *ends)
-                diff, v = judge(ends[2], weights)
-                verdicts.append(v)
-                rows.append([f"{base} ({fixed}={fixed_value})", claim, name, *sides, diff, v or "too few seeds"])
+                j = judge(ends[2], weights, margin=margin_for(base))
+                verdicts.append(j)
+                rows.append([f"{base} ({fixed}={fixed_value})", claim, name, *sides, j.text,
+                             j.verdict or "too few seeds"])
     return rows, verdicts
 
 
 def _sweep_section(runs: list[Run]) -> list[str]:
     measures = [("final", final_mean)] + ([("AUC", run_auc)] if cell_values(runs, run_auc) else [])
     radius, rv = _sweep_claims(runs, "radius", ("dqn-ann", "dqn-drqn"), measures)
-    noise, nv = _sweep_claims(runs, "noise", ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)"), measures)
+    # noise: against the "traditional baselines such as DQN" of the paper's text; not against DSQN, which its
+    # own table 3(a) shows losing less than OSFD-DQN from noise 0.1 to 0.5 on both layouts
+    noise, nv = _sweep_claims(runs, "noise", ("dqn-ann", "dqn-drqn"), measures)
     if not radius and not noise:
         return []
     parts = ["## Beyond the tables: radius and noise", "",
-             "Differences of differences of seed means, each of the four groups' seeds resampled, 95% bootstrap "
-             "interval; \"final\": the final policy's return, \"AUC\": the evaluation curve's mean return. Not "
+             "Differences of differences of seed means with their 95% Welch t interval (the same margins); "
+             "\"final\": the final policy's return, \"AUC\": the evaluation curve's mean return. Not "
              "counted in the tally above. " + tally(rv + nv, "radius and noise claims with runs"), ""]
     if radius:
         parts += ["### Radius: OSFD's advantage is largest under the smallest window", "",
