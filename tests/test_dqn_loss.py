@@ -63,9 +63,9 @@ def test_lean_dqn_loss_equals_torchrls_dqn_loss(model, algo, replay):
 
 
 @pytest.mark.parametrize("algo", ["dqn", "ddqn"])
-def test_lean_dqn_loss_takes_tied_greedy_actions_as_the_q_value_module_does(algo):
-    """All action values equal (read-out weights zero): QValueModule's one-hot marks every tied action
-    (and its chosen value sums them); the loss without the module computes the same target."""
+def test_a_tie_of_next_action_values_is_worth_the_max_not_the_sum(algo):
+    """All target action values equal (read-out weights zero, biases 0.5): the next state is worth 0.5.
+    TorchRL's DQN loss through QValueModule sums the tied values (4 x 0.5)."""
     learner, cfg = _learner_and_sample("ann", algo, "single")
     kwargs = dict(action_space=learner.explore.spec, delay_value=True, double_dqn=algo == "ddqn")
     lean, torchrl = LeanDQNLoss(learner.qnet, **kwargs), DQNLoss(learner.qnet, **kwargs)
@@ -78,8 +78,14 @@ def test_lean_dqn_loss_takes_tied_greedy_actions_as_the_q_value_module_does(algo
                 elif "bias" in name:
                     t.fill_(0.5)
     sample = learner._sample()
-    values = [loss(sample.clone())["loss"] for loss in (lean, torchrl)]
-    torch.testing.assert_close(values[0], values[1], rtol=1e-6, atol=1e-7)
+    with torch.no_grad():
+        q = learner.qnet(sample.clone()).get("action_value")
+    pred = (q * sample.get("action")).sum(-1)
+    reward, done = sample.get(("next", "reward")).squeeze(-1), sample.get(("next", "done")).squeeze(-1)
+    target = reward + 0.9 * 0.5 * (~done).float()
+    torch.testing.assert_close(lean(sample.clone())["loss"], ((pred - target) ** 2).mean(), rtol=1e-5, atol=1e-6)
+    if algo == "dqn":  # (Double DQN's next action comes from the online network, untied here)
+        assert torchrl(sample.clone())["loss"] != lean(sample.clone())["loss"]
 
 
 def test_lean_dqn_loss_falls_back_when_the_network_does_not_hold_its_parameters(monkeypatch):

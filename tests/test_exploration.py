@@ -41,15 +41,21 @@ def test_fused_exploration_writes_what_qvalue_and_egreedy_write(batch, mode):
     assert explored == (mode == ExplorationType.RANDOM)  # eps 0.5: some of the 20 calls explored
 
 
-def test_tied_action_values_mark_every_maximal_action_like_qvalue_module():
+def test_tied_action_values_give_one_action_the_first_maximal_one():
+    # QValueModule marks every tied action (all four here) and sums their values: no action an env takes
+    # (a spiking network's binary features do tie exactly; an OSFD run stopped on [0, 1, 1, 0])
     nested, fused = _policies(eps=0.0)  # no exploration: the greedy action itself
     linear = fused[0].module  # the network both policies share
     linear.weight.data.zero_()
-    linear.bias.data.fill_(1.0)
+    linear.bias.data.copy_(torch.tensor([0.3, 0.7, 0.7, 0.1])[: linear.bias.numel()])
     td = TensorDict({"observation": torch.randn(5, 6)}, [5])
     a, b = nested(td.clone()), fused(td.clone())
-    assert torch.equal(a["action"], b["action"]) and b["action"].sum() == 20
-    assert torch.equal(a["chosen_action_value"], b["chosen_action_value"])
+    assert (a["action"].sum(-1) > 1).all()  # TorchRL's module: more than one action per row
+    assert torch.equal(b["action"], torch.tensor([[0, 1, 0, 0][: linear.bias.numel()]] * 5))
+    torch.testing.assert_close(b["chosen_action_value"], torch.full((5, 1), 0.7))
+    untied = TensorDict({"observation": torch.randn(5, 6)}, [5])
+    linear.weight.data.normal_()
+    assert torch.equal(nested(untied.clone())["action"], fused(untied.clone())["action"])  # otherwise the same
 
 
 def test_epsilon_schedule_and_state_dict_are_egreedys():

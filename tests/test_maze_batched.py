@@ -239,8 +239,12 @@ def test_bad_action_batches_name_the_expected_shape():
         env.step(TensorDict({"action": _one_hot([0, 1, 2])}, [3]))
     with pytest.raises(ValueError, match=r"one-hot over 4 compass moves with shape \(4, 4\).*got shape \(4, 3\)"):
         env.step(TensorDict({"action": torch.zeros(4, 3, dtype=torch.long)}, [4]))
-    with pytest.raises(ValueError, match="not one-hot"):
+    with pytest.raises(ValueError, match=r"not one-hot: row 0 is \[1, 1, 1, 1\] \(4 such rows\)"):
         env.step(TensorDict({"action": torch.ones(4, 4, dtype=torch.long)}, [4]))
+    tied = _one_hot([0, 1, 2, 3])
+    tied[2, 1] = 1  # a greedy action at an exact tie, as TorchRL's QValueModule writes it
+    with pytest.raises(ValueError, match=r"not one-hot: row 2 is \[0, 1, 1, 0\]$"):
+        env.step(TensorDict({"action": tied}, [4]))
     cont = BatchedMazeEnv("u_shape", num_envs=2, seed=0, discrete=False)
     cont.reset()
     with pytest.raises(ValueError, match=r"forces in \[-1, 1\] with shape \(2, 2\).*got shape \(2, 3\)"):

@@ -10,8 +10,10 @@ module as it is (checked at construction: the module holds exactly ``value_netwo
 the target pass on a copy of the network bound to the target parameters once (no swap per call),
 without autograd, and runs the next-state passes on the copied ``"next"`` entry. Where the value
 network is ``TensorDictSequential(net, QValueModule)`` on one-hot actions (the project's Q-network),
-the loss runs ``net`` alone and takes the greedy action and its value the way ``QValueModule`` does
-(the Q-value module's TensorDict work costs more than its arithmetic on a 32-sample minibatch).
+the loss runs ``net`` alone and takes the greedy action and its value itself (the Q-value module's
+TensorDict work costs more than its arithmetic on a 32-sample minibatch): the same as ``QValueModule``
+except at an exact tie, where its one-hot marks every tied action and its value is their sum (twice the
+max for two); here the first maximal action and the max (``exploration.greedy_one_hot``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from torchrl.objectives import DQNLoss
 # DQNLoss's own action-value selector (private, no public equivalent; tests/test_dqn_loss.py fails if it moves)
 from torchrl.objectives.dqn import _select_action_value
 from torchrl.objectives.utils import distance_loss
+
+from .exploration import greedy_one_hot
 
 
 class BoundNetworks:
@@ -91,15 +95,15 @@ class LeanDQNLoss(BoundNetworks, DQNLoss):
         if self.double_dqn:
             with torch.no_grad():  # the online network picks the next action
                 q_next = self._q_values(self.value_network, nxt)
-                next_action = _greedy(q_next) if self._q_head else nxt.get(keys.action)
+                next_action = greedy_one_hot(q_next)[0] if self._q_head else nxt.get(keys.action)
         # no gradient reaches the target network's values (constants of the loss): without autograd the
         # pass is the plain acting step, not a training step that keeps its backward's tensors
         with torch.no_grad():
             next_pred_val = self._q_values(self._target_network(), nxt)
         if self.double_dqn:
             next_value = _select_action_value(self.action_space, next_action, next_pred_val, keepdim=True)
-        elif self._q_head:  # the target network's greedy value, as its Q-value module computes it
-            next_value = (_greedy(next_pred_val) * next_pred_val).sum(-1, True)
+        elif self._q_head:  # the target network's greedy value: its max (one action even at a tie)
+            next_value = next_pred_val.max(dim=-1, keepdim=True)[0]
         else:
             next_value = nxt.get(keys.value)
         target_value = self.value_estimator.value_estimate(td, next_value=next_value.detach()).squeeze(-1)
@@ -111,7 +115,3 @@ class LeanDQNLoss(BoundNetworks, DQNLoss):
         return TensorDict(loss=loss)
 
 
-
-def _greedy(q: torch.Tensor) -> torch.Tensor:
-    """``QValueModule``'s one-hot greedy action: 1 wherever ``q`` is maximal (every tied action)."""
-    return (q == q.max(dim=-1, keepdim=True)[0]).to(torch.long)

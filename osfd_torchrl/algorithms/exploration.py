@@ -5,10 +5,13 @@ EGreedyModule)``. On one board the two modules and the nested sequence cost more
 itself (~75 µs a decision here, measured: a TensorDict ``get``/``set`` round, a key check and a
 dispatch per module). This module is an ``EGreedyModule`` (same arguments, buffers, ``step`` and
 state dict, so checkpoints and epsilon schedules carry over) whose forward first takes the greedy
-action the way ``QValueModule`` does (one-hot of every maximal action value, and the chosen value as
-their sum), then explores with the same random draws in the same order as ``EGreedyModule``: the
-policy ``TensorDictSequential(net, QValueEGreedyModule(...))`` writes the same ``action``,
-``action_value`` and ``chosen_action_value`` as the nested pair, bit for bit (tests/test_exploration.py).
+action, then explores with the same random draws in the same order as ``EGreedyModule``: the policy
+``TensorDictSequential(net, QValueEGreedyModule(...))`` writes the same ``action``, ``action_value``
+and ``chosen_action_value`` as the nested pair, bit for bit (tests/test_exploration.py), except at an
+exact tie of action values. There ``QValueModule``'s one-hot action is 1 at every maximal value (and its
+chosen value their sum), which is no action: a spiking network's binary features do tie exactly (an
+OSFD-DQN run on the spiral maze stopped on one at frame ~27k, the env refusing ``[0, 1, 1, 0]``). Here
+the greedy action is the first maximal one, as ``argmax`` and ``QValueModule``'s categorical actions take it.
 """
 
 from __future__ import annotations
@@ -52,8 +55,7 @@ class QValueEGreedyModule(EGreedyModule):
         if values.shape[-1:] != spec.shape[-1:]:
             raise ValueError(f"{type(self).__name__}: {self.action_value_key!r} has {values.shape[-1]} action values, "
                              f"the action spec {spec.shape[-1]} actions")
-        action = (values == values.max(dim=-1, keepdim=True)[0]).to(torch.long)  # QValueModule._one_hot
-        chosen = (action * values).sum(-1, True)  # QValueModule._default_action_value
+        action, chosen = greedy_one_hot(values)
         if exploration_type() in (ExplorationType.RANDOM, None):
             # EGreedyModule.forward's draws, in its order: the coin per sample, then a random action
             eps = self.eps
@@ -63,3 +65,10 @@ class QValueEGreedyModule(EGreedyModule):
         tensordict.set(self.action_key, action)
         tensordict.set(self.chosen_action_value_key, chosen)
         return tensordict
+
+
+def greedy_one_hot(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The greedy one-hot action of ``values`` ``[*B, n]`` (long) and its value ``[*B, 1]``: the first
+    maximal action at a tie, one action always (``QValueModule`` marks every tied one)."""
+    idx = values.argmax(dim=-1, keepdim=True)
+    return torch.zeros_like(values, dtype=torch.long).scatter_(-1, idx, 1), values.gather(-1, idx)

@@ -265,9 +265,13 @@ class BatchedMazeEnv(EnvBase):
                 idx = a.argmax(-1)
                 if np.array_equal(a, self._one_hot[idx]):
                     return self._compass[idx]
+            bad = ""
+            if a.shape == (n, self.n_actions):
+                rows = np.flatnonzero((a != self._one_hot[a.argmax(-1)]).any(-1))
+                bad = f" that is not one-hot: row {rows[0]} is {a[rows[0]].tolist()}" + \
+                      (f" ({len(rows)} such rows)" if len(rows) > 1 else "")
             raise ValueError(f"action must be one-hot over {self.n_actions} compass moves with shape "
-                             f"({n}, {self.n_actions}) (one row per board), got shape {tuple(a.shape)}"
-                             + ("" if a.shape != (n, self.n_actions) else " that is not one-hot"))
+                             f"({n}, {self.n_actions}) (one row per board), got shape {tuple(a.shape)}{bad}")
         if a.shape != (n, 2) or not (np.isfinite(a).all() and (np.abs(a) <= 1.0).all()):
             raise ValueError(f"action must be forces in [-1, 1] with shape ({n}, 2) (one row per board), "
                              f"got shape {tuple(a.shape)}"
