@@ -27,6 +27,7 @@ committed run made with other overrides is not taken as done (name another ``--r
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import shutil
 import subprocess
@@ -308,12 +309,13 @@ def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2) 
     ``jobs`` runs at a time, estimated from finished runs of the same algorithm, model and env kind."""
     walls = {run: _wall_time(runs_dir / run.sweep / run.name) if is_done(run, runs_dir, quiet=True) else None
              for run in planned}
+    keys = {run: _cost_key(run) for run in planned}
     cells: dict[tuple[str, str], list[float | None]] = {}
     costs: dict[tuple[str, str, str], list[float]] = {}
     for run, wall in walls.items():
         cells.setdefault((run.sweep, run.cell), []).append(wall)
         if wall is not None:
-            costs.setdefault(_cost_key(run), []).append(wall)
+            costs.setdefault(keys[run], []).append(wall)
     done = [w for w in walls.values() if w is not None]
     lines = ["# Reproduction study: progress", "",
              f"{len(done)} of {len(planned)} planned runs finished and committed under `{_shown(runs_dir)}` "
@@ -337,8 +339,8 @@ def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2) 
         row[0] += 1
         if wall is not None:
             row[1] += 1
-        elif _cost_key(run) in costs:
-            row[2] += sum(costs[_cost_key(run)]) / len(costs[_cost_key(run)])
+        elif keys[run] in costs:
+            row[2] += sum(costs[keys[run]]) / len(costs[keys[run]])
         else:
             row[3] += 1
     for sweep, (n, fin, secs, unknown) in rows.items():
@@ -351,13 +353,17 @@ def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2) 
 def _cost_key(run: PlannedRun) -> tuple[str, str, str]:
     """(algorithm, model, env kind) of a planned run: what its training time mostly depends on."""
     got = dict(o.split("=", 1) for o in run.overrides)
-    env = got.get("env", "")
+    return got.get("algo", "dqn"), got.get("model", ""), _env_kind(got.get("env", ""))
+
+
+@functools.cache
+def _env_kind(env: str) -> str:
+    """The family an env config extends (``conf/env/s_shape.yaml`` -> ``maze``), read once per env."""
     try:
         defaults = (yaml.safe_load((ROOT / "conf" / "env" / f"{env}.yaml").read_text()) or {}).get("defaults", [])
     except (OSError, yaml.YAMLError, AttributeError):
         defaults = []
-    kind = next((d for d in defaults if isinstance(d, str) and d != "_self_"), env)
-    return got.get("algo", "dqn"), got.get("model", ""), kind
+    return next((d for d in defaults if isinstance(d, str) and d != "_self_"), env)
 
 
 def _wall_time(path: Path) -> float:

@@ -38,7 +38,7 @@ from .efficiency import (
     threshold_notes,
     thresholds,
 )
-from .stats import Contrast, holm, margin_for, verdict, welch_contrast
+from .stats import MARGINS, Contrast, holm, margin_for, verdict, welch_contrast
 from .tables import _table, cell_values, final_mean, fmt_value, mean_std, sweep_cells
 
 # (our env label, our method label) -> (paper mean, paper std, where in the paper)
@@ -173,8 +173,8 @@ def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool)
             continue
         j = judge([a, b], (1, -1), margin=margin_for(env))
         verdicts.append(j)
-        pa, pb = paper.get((env, win)), paper.get((env, lose))
-        paper_diff = [f"{pa[0] - pb[0]:+.3f}" if pa and pb else "(ordering in the text)"] if with_paper else []
+        # every claim is an ordering of two numbers of the paper's tables (paper_claims)
+        paper_diff = [f"{paper[(env, win)][0] - paper[(env, lose)][0]:+.3f}"] if with_paper else []
         rows.append([env, f"{win} > {lose}", *paper_diff, j.text, j.verdict or "too few seeds"])
     return rows, verdicts
 
@@ -188,9 +188,10 @@ def _claims_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
             _table(["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"], rows), ""]
 
 
-MARGIN_NOTE = ("*tied*: the interval lies inside the margin of practical equivalence, ±0.01 of return on the maze and "
-               "MiniWorld (one percentage point of success), ±10 on Pac-Man (one food pellet): the paper's claimed "
-               "difference is not there, whatever the sign.")
+MARGIN_NOTE = ("*tied*: the interval lies inside the margin of practical equivalence, "
+               f"±{MARGINS['maze']:g} of return on the maze and MiniWorld (one percentage point of success), "
+               f"±{MARGINS['pacman']:g} on Pac-Man (one food pellet): the paper's claimed difference is not there, "
+               "whatever the sign.")
 NO_CURVES = "No curves: no finished run has an `eval_curve.csv` (`eval.interval` > 0 writes one)."
 
 
@@ -299,7 +300,7 @@ def _energy_section(runs: list[Run]) -> list[str]:
         env = r.config["env"]
         if (r.finished and "energy" in r.eval and r.method in PAPER_ENERGY and env.get("radius") == 1
                 and not env.get("noise")):
-            domain = r.config["env"].get("kind", r.env_base)
+            domain = env.get("kind", r.env_base)
             energy[(domain, r.method)].append(r.eval["energy"]["energy_pj_per_decision"] * 1e-6)
     rows = []
     for domain in sorted({d for d, _ in energy}):
