@@ -199,3 +199,14 @@ def test_the_greedy_final_policy_is_shown_beside_the_last_fifth_of_training(tmp_
     text = comparison_markdown(runs)
     row = row_of(text, "| maze-u_shape r=1 | dqn-drqn | 2 |")
     assert row.endswith("| 0.300 ± 0.100 | 0.900 ± 0.000 | 0.300 ± 0.100 | 0.900 ± 0.000 |")
+
+
+def test_the_energy_table_averages_table_1s_setting_only(tmp_path):
+    # radius 1 runs at make_run's 0.2 µJ; a radius-3 run (another input size) at 9 µJ is not averaged in
+    make_run(tmp_path, "osfd_r1", ret=1.0)
+    far = make_run(tmp_path, "osfd_r3", ret=1.0, radius=3)
+    ev = json.loads((far / "eval.json").read_text())
+    ev["energy"]["energy_pj_per_decision"] = 9e6
+    (far / "eval.json").write_text(json.dumps(ev))
+    text = comparison_markdown(find_runs(tmp_path))
+    assert "| maze | dqn-osfd | 0.2000 |" in row_of(text, "| maze | dqn-osfd |")
