@@ -3,6 +3,7 @@ model's rule, empty batches, and the kernel's build (cache name, stale locks, mi
 
 import dataclasses
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -245,6 +246,17 @@ def test_kernel_cache_name_follows_sources_torch_and_flags(monkeypatch):
     monkeypatch.undo()
     monkeypatch.setattr(torch, "__version__", "0.0.0")
     assert B.build_name() != name
+
+
+def test_two_checkouts_of_the_same_sources_build_apart(monkeypatch, tmp_path):
+    # ninja names sources by absolute path: sharing one build dir, two checkouts rebuilt each other's
+    # kernel at every process start (seen with a git worktree beside a running study)
+    name = B.build_name()
+    copy = tmp_path / "other_checkout" / "csrc"
+    shutil.copytree(B._CSRC, copy)
+    monkeypatch.setattr(B, "_CSRC", copy)
+    other = B.build_name()
+    assert other != name and other.startswith("osfd_lif_kernel_") and other == B.build_name()
 
 
 _LOAD = ("import warnings; warnings.simplefilter('always')\n"

@@ -76,9 +76,11 @@ def event_synapses_enabled() -> bool:
 
 
 def build_name() -> str:
-    """The extension's cache name: a hash of its sources, the torch version, Python and the flags, so
-    that two checkouts or environments on one machine never rebuild each other's build."""
-    h = hashlib.sha256()
+    """The extension's cache name: a hash of its sources, where they lie, the torch version, Python and
+    the flags, so that two checkouts or environments on one machine never rebuild each other's build
+    (ninja's build file names the sources by absolute path: two checkouts of one commit sharing a
+    directory would each see the other's build as stale and rebuild it, every process start)."""
+    h = hashlib.sha256(str(_CSRC.resolve()).encode())
     for name in (*_SOURCES, *_HEADERS):
         h.update(name.encode())
         h.update((_CSRC / name).read_bytes())
