@@ -42,9 +42,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # Most of the paper's orderings per hour of the machine first: table 3(a) and 1 on the mazes, 3(b) (cheap
 # OSFD runs, 9 orderings), Pac-Man's 3(a)/1 and 3(b), capsuleClassic's noise rows, PPO (table 2), the radius
 # claim, the MiniWorld rows (~30 min a run), fig. 8(b) last. A sweep's cells are finished before the next
-# sweep starts, so each part of the study resolves claims.
-SWEEPS = ("maze_dqn", "maze_tau", "pacman_dqn", "pacman_tau", "pacman_noise", "ppo", "maze_radius",
-          "pacman_radius", "dmlab_ppo", "pacman_noise_contest")
+# sweep starts, so each part of the study resolves claims. maze_tau_max is a labelled sensitivity sweep (the
+# leak range the paper leaves open; 20 cheap OSFD runs), not a claim: the report keeps it apart.
+SWEEPS = ("maze_dqn", "maze_tau", "maze_tau_max", "pacman_dqn", "pacman_tau", "pacman_noise", "ppo",
+          "maze_radius", "pacman_radius", "dmlab_ppo", "pacman_noise_contest")
 KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
 TRAIN = "python -m osfd_torchrl.train"
 

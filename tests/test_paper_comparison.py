@@ -59,3 +59,38 @@ def test_the_tally_says_what_holds_after_holms_correction(tmp_path):
     assert "Of 3 claims with runs on both sides: 0 supported, 3 contradicted" in text
     # Holm: 0.034 > 0.05 / 2 stops after the ANN's
     assert "With Holm's correction over these 3 (family-wise 5%): 0 supported, 1 contradicted." in text
+
+
+def _with_tau_max(run_dir, tau_max):
+    cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
+    cfg["model"]["tau_max"] = tau_max
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg))
+    return run_dir
+
+
+def test_a_sensitivity_run_is_labelled_kept_out_of_the_claims_and_compared_with_the_default(tmp_path):
+    from osfd_torchrl.report.tables import tau_ablation_table
+
+    for seed in range(3):  # same env and seeds as the default OSFD runs: no seed collision, no pooling
+        _with_tau_max(make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.10 + 0.01 * seed), 0.9)
+        _with_tau_max(make_run(tmp_path, f"cap{seed}", family="osfd", seed=seed, ret=0.95 + 0.01 * seed), 0.5)
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.90 - 0.01 * seed)
+        make_run(tmp_path, f"fix{seed}", family="osfd_fixed", tau=0.5, seed=seed, ret=0.5)
+    runs = find_runs(tmp_path)
+    assert sorted({r.method for r in runs if r.config["model"]["family"] == "osfd"}) == [
+        "dqn-osfd", "dqn-osfd (tau_max=0.5)"]
+    text = comparison_markdown(runs)
+    main, sens = text.split("## Sensitivity: OSFD with another leak range")
+    assert "tau_max=0.5" not in main  # no row, claim or tally of the paper's sections holds it
+    assert row_of(main, "dqn-osfd > dqn-ann", "[").endswith("| contradicted |")  # the default's 0.11, not pooled
+    row = row_of(sens, "dqn-osfd (tau_max=0.5) - dqn-osfd", "final return")
+    assert "0.960 ± 0.008 (n=3)" in row and "0.110 ± 0.008 (n=3)" in row and row.endswith("| supported |")
+    assert "+0.850 [" in row and "Of 1 contrasts with runs on both sides: 1 supported" in sens
+    adaptive = tau_ablation_table(runs).splitlines()[-1]
+    assert "0.110 ± 0.008" in adaptive and "0.960" not in adaptive  # the ablation's adaptive column: default only
+
+
+def test_without_sensitivity_runs_there_is_no_sensitivity_section(tmp_path):
+    for seed in range(2):
+        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5)
+    assert "Sensitivity" not in comparison_markdown(find_runs(tmp_path))

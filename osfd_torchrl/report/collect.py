@@ -9,7 +9,11 @@ from pathlib import Path
 
 import yaml
 
+from ..spiking.lif import LIFParameters
 from ..training.metrics import read_table
+
+# the adaptive leak's defaults (LIFParameters): an osfd run with other values is labelled with them
+_LEAK_DEFAULTS = {k: getattr(LIFParameters, k) for k in ("tau_min", "tau_max", "beta")}
 
 
 class ReportError(ValueError):
@@ -39,6 +43,11 @@ class Run:
         label = f"{algo['name']}-{model['family']}"
         if model["family"] == "osfd_fixed":
             label += f" (tau={model.get('tau')})"
+        elif model["family"] == "osfd":  # a leak range other than the default is another method (sensitivity)
+            changed = [f"{k}={model[k]}" for k in _LEAK_DEFAULTS
+                       if model.get(k) is not None and float(model[k]) != _LEAK_DEFAULTS[k]]
+            if changed:
+                label += f" ({', '.join(changed)})"
         elif model["family"] == "snn":
             label += f" (T={model.get('time_steps')})"
         return label

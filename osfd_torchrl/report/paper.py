@@ -449,14 +449,56 @@ def _sweep_section(runs: list[Run]) -> list[str]:
     return parts
 
 
+def is_sensitivity(run: Run) -> bool:
+    """An OSFD run with a leak range other than the default (``Run.method`` names it): not the paper's
+    method as configured, so it is kept out of every table and claim above and shown on its own."""
+    return run.config["model"]["family"] == "osfd" and run.method != f"{run.config['algo']['name']}-osfd"
+
+
+def _sensitivity_section(runs: list[Run]) -> list[str]:
+    """Each sensitivity cell against the default ``osfd`` of the same algorithm and env: final return, AUC,
+    final success and the last training episodes' success, with the difference of seed means and its Welch
+    interval for the first two."""
+    sens = sorted({(r.env, r.method, r.config["algo"]["name"]) for r in runs if is_sensitivity(r)})
+    if not sens:
+        return []
+    measures = [("final return", cell_values(runs, final_mean)), ("AUC", cell_values(runs, run_auc)),
+                ("greedy final success", cell_values(runs, _final_success)),
+                ("training success (last episodes)", cell_values(runs, lambda r: late_training(r, "success_rate")))]
+    rows, verdicts = [], []
+    for env, method, algo in sens:
+        default = f"{algo}-osfd"
+        for name, values in measures:
+            a, b = values.get((env, method)), values.get((env, default))
+            if not a:
+                continue
+            side = [fmt_value(*mean_std(a)) + f" (n={len(a)})", fmt_value(*mean_std(b)) + f" (n={len(b)})" if b
+                    else "not run"]
+            if b and name in ("final return", "AUC"):
+                j = judge([a, b], (1, -1), margin=margin_for(env))
+                verdicts.append(j)
+                rows.append([env, f"{method} - {default}", name, *side, j.text, j.verdict or "too few seeds"])
+            else:
+                rows.append([env, f"{method} - {default}", name, *side, "-", "-"])
+    return ["## Sensitivity: OSFD with another leak range", "",
+            "Not the paper's configuration (the paper does not give tau_min / tau_max; ours default to 0.1 / 0.9): "
+            "the same OSFD network and budget with the leak range the method label names, against the default "
+            "OSFD of the same env. Kept out of every table, claim and tally above. Difference of seed means "
+            "with its 95% Welch t interval; " + tally(verdicts, "contrasts with runs on both sides"), "",
+            _table(["env", "contrast", "measure", "sensitivity run", "default osfd", "difference [95% CI]",
+                    "verdict"], rows), ""]
+
+
 def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None) -> str:
-    """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section)."""
+    """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section).
+    Sensitivity runs (``is_sensitivity``) appear only in their own, last section."""
+    every, runs = runs, [r for r in runs if not is_sensitivity(r)]
     scores = cell_values(runs, final_mean)
     ths = thresholds(runs)
     parts = _cells_section(scores) + _claims_section(scores) + _auc_claims_section(runs)
     parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
     parts += _energy_section(runs) + _random_section(scores, baselines or []) + _greedy_vs_training_section(runs)
-    parts += _sweep_section(runs)
+    parts += _sweep_section(runs) + _sensitivity_section(every)
     return "\n".join(parts) + "\n"
 
 
