@@ -94,3 +94,21 @@ def test_without_sensitivity_runs_there_is_no_sensitivity_section(tmp_path):
     for seed in range(2):
         make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5)
     assert "Sensitivity" not in comparison_markdown(find_runs(tmp_path))
+
+
+def test_the_labels_default_leak_is_the_one_the_osfd_config_trains_with(tmp_path):
+    from pathlib import Path
+
+    from osfd_torchrl.report.collect import _LEAK_DEFAULTS
+
+    # else every default OSFD run would be relabelled a sensitivity run and leave the paper's tables
+    conf = yaml.safe_load((Path(__file__).parents[1] / "conf/model/osfd.yaml").read_text())
+    assert {k: conf[k] for k in _LEAK_DEFAULTS} == _LEAK_DEFAULTS and conf["tau_per_channel"] is False
+    labels = []
+    for i, change in enumerate([{"beta": 10}, {"beta": 10.0}, {"tau_per_channel": True}, {"tau_min": 0.1}]):
+        d = make_run(tmp_path, f"r{i}", family="osfd")
+        cfg = yaml.safe_load((d / "config.yaml").read_text())
+        cfg["model"].update(change)
+        (d / "config.yaml").write_text(yaml.safe_dump(cfg))
+        labels.append(find_runs(d)[0].method)
+    assert labels == ["dqn-osfd (beta=10)", "dqn-osfd (beta=10)", "dqn-osfd (tau_per_channel)", "dqn-osfd"]

@@ -12,7 +12,8 @@ import yaml
 from ..spiking.lif import LIFParameters
 from ..training.metrics import read_table
 
-# the adaptive leak's defaults (LIFParameters): an osfd run with other values is labelled with them
+# the adaptive leak's defaults (LIFParameters, = conf/model/osfd.yaml: tested): an osfd run with other
+# values is labelled with them
 _LEAK_DEFAULTS = {k: getattr(LIFParameters, k) for k in ("tau_min", "tau_max", "beta")}
 
 
@@ -43,14 +44,22 @@ class Run:
         label = f"{algo['name']}-{model['family']}"
         if model["family"] == "osfd_fixed":
             label += f" (tau={model.get('tau')})"
-        elif model["family"] == "osfd":  # a leak range other than the default is another method (sensitivity)
-            changed = [f"{k}={model[k]}" for k in _LEAK_DEFAULTS
+        elif model["family"] == "osfd":  # a leak other than the default is another method (sensitivity)
+            changed = [f"{k}={float(model[k]):g}" for k in _LEAK_DEFAULTS
                        if model.get(k) is not None and float(model[k]) != _LEAK_DEFAULTS[k]]
+            if model.get("tau_per_channel"):
+                changed.append("tau_per_channel")
             if changed:
                 label += f" ({', '.join(changed)})"
         elif model["family"] == "snn":
             label += f" (T={model.get('time_steps')})"
         return label
+
+    @property
+    def is_sensitivity(self) -> bool:
+        """An OSFD run with a leak other than the default (``method`` names it): not the paper's method as
+        configured, so the report keeps it out of every paper table and claim and shows it on its own."""
+        return self.config["model"]["family"] == "osfd" and self.method != f"{self.config['algo']['name']}-osfd"
 
     @property
     def env(self) -> str:

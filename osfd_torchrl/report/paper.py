@@ -449,17 +449,11 @@ def _sweep_section(runs: list[Run]) -> list[str]:
     return parts
 
 
-def is_sensitivity(run: Run) -> bool:
-    """An OSFD run with a leak range other than the default (``Run.method`` names it): not the paper's
-    method as configured, so it is kept out of every table and claim above and shown on its own."""
-    return run.config["model"]["family"] == "osfd" and run.method != f"{run.config['algo']['name']}-osfd"
-
-
 def _sensitivity_section(runs: list[Run]) -> list[str]:
     """Each sensitivity cell against the default ``osfd`` of the same algorithm and env: final return, AUC,
     final success and the last training episodes' success, with the difference of seed means and its Welch
     interval for the first two."""
-    sens = sorted({(r.env, r.method, r.config["algo"]["name"]) for r in runs if is_sensitivity(r)})
+    sens = sorted({(r.env, r.method, r.config["algo"]["name"]) for r in runs if r.is_sensitivity})
     if not sens:
         return []
     measures = [("final return", cell_values(runs, final_mean)), ("AUC", cell_values(runs, run_auc)),
@@ -480,6 +474,8 @@ def _sensitivity_section(runs: list[Run]) -> list[str]:
                 rows.append([env, f"{method} - {default}", name, *side, j.text, j.verdict or "too few seeds"])
             else:
                 rows.append([env, f"{method} - {default}", name, *side, "-", "-"])
+    if not rows:  # none finished yet
+        return []
     return ["## Sensitivity: OSFD with another leak range", "",
             "Not the paper's configuration (the paper does not give tau_min / tau_max; ours default to 0.1 / 0.9): "
             "the same OSFD network and budget with the leak range the method label names, against the default "
@@ -491,8 +487,8 @@ def _sensitivity_section(runs: list[Run]) -> list[str]:
 
 def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None) -> str:
     """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section).
-    Sensitivity runs (``is_sensitivity``) appear only in their own, last section."""
-    every, runs = runs, [r for r in runs if not is_sensitivity(r)]
+    Sensitivity runs (``Run.is_sensitivity``) appear only in their own, last section."""
+    every, runs = runs, [r for r in runs if not r.is_sensitivity]
     scores = cell_values(runs, final_mean)
     ths = thresholds(runs)
     parts = _cells_section(scores) + _claims_section(scores) + _auc_claims_section(runs)

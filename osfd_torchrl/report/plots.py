@@ -58,7 +58,7 @@ def curve_panels(methods: dict[str, list[Run]], env: str) -> list[tuple[str, dic
     mains = {m: g for m, g in methods.items() if m not in ablations}
     if len(methods) <= MAX_CURVES or not ablations or not mains:
         return [(env, methods, set())]
-    refs = {m: g for m, g in mains.items() if _family(g) == "osfd"}
+    refs = {m: g for m, g in mains.items() if _family(g) == "osfd" and not g[0].is_sensitivity}  # the default only
     return [(f"{env}: methods", mains, set()), (f"{env}: ablations", {**ablations, **refs}, set(refs))]
 
 

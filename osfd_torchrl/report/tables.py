@@ -128,8 +128,8 @@ def tau_ablation_table(runs: list[Run]) -> str | None:
         fam = r.config["model"]["family"]
         if not r.finished or fam not in ("osfd", "osfd_fixed"):
             continue
-        if fam == "osfd" and r.method != f"{r.config['algo']['name']}-osfd":
-            continue  # another leak range (a sensitivity run): not the adaptive column
+        if r.is_sensitivity:
+            continue  # another leak (a sensitivity run): not the adaptive column
         col = "adaptive" if fam == "osfd" else f"tau={r.config['model'].get('tau')}"
         cells[(r.env, r.config["algo"]["name"])][col].append(r.eval["mean"])
     cells = {k: v for k, v in cells.items() if len(v) > 1}

@@ -41,7 +41,7 @@ _SURROGATE_KIND = {ATan: 0, Sigmoid: 1}
 
 _SOURCES = ("layer_step.cpp", "synapse.cpp", "stack.cpp", "bindings.cpp")
 _HEADERS = ("common.h",)
-_CSRC = Path(__file__).with_name("csrc")
+_CSRC = Path(__file__).resolve().with_name("csrc")  # resolved: the build name and ninja see one path
 # -fno-trapping-math lets GCC vectorize the branch-free spike loop
 _CFLAGS = ("-O3", "-fno-trapping-math")
 _BUILD_WAIT_S = 900.0  # a first build takes ~30-60 s on 2 cores; a lock held longer than this is given up on
@@ -80,7 +80,7 @@ def build_name() -> str:
     the flags, so that two checkouts or environments on one machine never rebuild each other's build
     (ninja's build file names the sources by absolute path: two checkouts of one commit sharing a
     directory would each see the other's build as stale and rebuild it, every process start)."""
-    h = hashlib.sha256(str(_CSRC.resolve()).encode())
+    h = hashlib.sha256(str(_CSRC).encode())
     for name in (*_SOURCES, *_HEADERS):
         h.update(name.encode())
         h.update((_CSRC / name).read_bytes())
