@@ -112,3 +112,19 @@ def test_the_labels_default_leak_is_the_one_the_osfd_config_trains_with(tmp_path
         (d / "config.yaml").write_text(yaml.safe_dump(cfg))
         labels.append(find_runs(d)[0].method)
     assert labels == ["dqn-osfd (beta=10)", "dqn-osfd (beta=10)", "dqn-osfd (tau_per_channel)", "dqn-osfd"]
+
+
+def test_the_ablation_panels_reference_is_the_default_osfd_only_and_unfinished_sensitivity_runs_show_nothing(tmp_path):
+    from osfd_torchrl.report.plots import curve_panels
+
+    runs = {}
+    for name, family, tau in [("osfd", "osfd", None), ("cap", "osfd", None), ("ann", "ann", None),
+                              ("drqn", "drqn", None), ("f1", "osfd_fixed", 0.1), ("f5", "osfd_fixed", 0.5)]:
+        d = make_run(tmp_path, name, family=family, tau=tau, ret=None if name == "cap" else 0.5)
+        if name == "cap":
+            _with_tau_max(d, 0.5)
+        run = find_runs(d)[0]
+        runs[run.method] = [run]
+    panels = curve_panels(runs, "maze-u_shape r=1")
+    assert [set(refs) for _, _, refs in panels] == [set(), {"dqn-osfd"}]
+    assert "Sensitivity" not in comparison_markdown([g[0] for g in runs.values()])  # cap has not finished
