@@ -247,6 +247,31 @@ def test_fused_adam_makes_the_same_steps_as_plain_adam():
         torch.testing.assert_close(p, q, atol=1e-6, rtol=1e-5)
 
 
+@pytest.mark.parametrize("scale", [0.5, 1.0, 1.0 + 1e-7, 2.0, float("nan")])
+def test_gradient_clipping_matches_torch_on_both_sides_of_the_threshold(scale):
+    """The learners' clipping skips only a scaling by exactly 1: gradients and norm bit for bit what
+    ``clip_grad_norm_`` gives, below, at (within its 1e-6), above the limit and on a NaN gradient."""
+    from osfd_torchrl.algorithms.optim import clip_grad_norm
+
+    torch.manual_seed(0)
+    mine, ref = [torch.nn.Parameter(torch.randn(s)) for s in ((4, 3), (3,), (2, 2, 2))], []
+    for p in mine:
+        p.grad = torch.randn_like(p)
+    if scale != scale:  # NaN
+        mine[1].grad[0] = float("nan")
+    ref = [torch.nn.Parameter(p.detach().clone()) for p in mine]
+    for p, q in zip(mine, ref):
+        q.grad = p.grad.clone()
+    total = torch.nn.utils.get_total_norm([p.grad for p in mine]).item()
+    max_norm = total * (1.0 if scale != scale else scale)
+    got = clip_grad_norm(mine, max_norm)
+    want = torch.nn.utils.clip_grad_norm_(ref, max_norm, foreach=True)
+    torch.testing.assert_close(got, want, rtol=0, atol=0, equal_nan=True)
+    for p, q in zip(mine, ref):
+        torch.testing.assert_close(p.grad, q.grad, rtol=0, atol=0, equal_nan=True)
+    assert clip_grad_norm([torch.nn.Parameter(torch.zeros(2))], 1.0).item() == 0.0  # no gradient yet
+
+
 def test_reward_scale_scales_what_the_loss_learns_and_leaves_the_score(tmp_path):
     from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
@@ -260,3 +285,46 @@ def test_reward_scale_scales_what_the_loss_learns_and_leaves_the_score(tmp_path)
     learner.update(data, 0)  # frame 0: store only
     assert torch.equal(data["next", "reward"], score) and score.abs().max() >= 1  # the batch keeps the game's score
     assert torch.allclose(learner.buffer[:]["next", "reward"], score.reshape(-1, 1) * 0.01)
+
+
+@pytest.mark.parametrize("family, scheme", [("osfd", "transitions"), ("ann", "transitions"), ("drqn", "rows")])
+def test_ppo_minibatches_are_a_permutation_of_the_batch_and_lose_nothing_the_loss_reads(family, scheme):
+    """Each epoch's minibatches are the permuted batch cut in order (one gather, then views), without
+    the "next" entry; each holds the same samples as gathering its indices from the full batch, and
+    ClipPPOLoss computes the same terms on it as on the full entries."""
+    from torch.testing import assert_close
+
+    from osfd_torchrl.train import make_collector, make_learner
+    from osfd_torchrl.training.builders import build_env
+
+    cfg = cfg_of("algo=ppo", f"model={family}", "env=cartpole", *FAST, *PPO_FAST, "algo.minibatch_size=16")
+    learner = make_learner(cfg, build_env(cfg.env, 0))
+    assert learner.minibatch == scheme
+    collector = make_collector(cfg, learner.policy, 50)
+    data = next(iter(collector)).exclude("state_value", ("next", "state_value"))
+    collector.shutdown()
+    with torch.no_grad():
+        learner.gae(data)
+    torch.manual_seed(3)
+    batches = list(learner._minibatches(data))
+    torch.manual_seed(3)
+    if scheme == "rows":
+        whole = data
+        size = int(cfg.algo.minibatch_rows)
+    else:
+        whole = data.reshape(-1)
+        size = int(cfg.algo.minibatch_size)
+    perm = torch.randperm(whole.shape[0])
+    assert sorted(perm.tolist()) == list(range(whole.shape[0]))
+    assert len(batches) == len(perm.split(size))
+    for batch, idx in zip(batches, perm.split(size)):
+        full = whole[idx] if scheme == "rows" else whole[idx].unsqueeze(-1)
+        assert "next" not in batch.keys()
+        assert set(batch.keys(True, True)) == set(full.exclude("next").keys(True, True))
+        assert_close(batch.to_dict(), full.exclude("next").to_dict(), rtol=0, atol=0)
+        torch.manual_seed(0)
+        out = learner.loss(batch)
+        torch.manual_seed(0)
+        ref = learner.loss(full)
+        for k in ("loss_objective", "loss_critic", "loss_entropy"):
+            assert_close(out[k], ref[k], rtol=0, atol=0)

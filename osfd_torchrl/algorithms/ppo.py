@@ -30,7 +30,7 @@ from torchrl.objectives.value import GAE
 
 from ..errors import ConfigError
 from .finite import check_batch, check_grad_norm, check_loss
-from .optim import make_adam
+from .optim import clip_grad_norm, make_adam
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")  # what ClipPPOLoss writes and the update sums
 
@@ -63,14 +63,27 @@ class PPOLearner:
     def eval_policy(self):
         return self.actor
 
+    def __post_init__(self) -> None:
+        self.trainable = [p for p in self.loss.parameters() if p.requires_grad]  # once, not per update
+        self.max_grad_norm = float(self.cfg.max_grad_norm)
+
     def _minibatches(self, data: TensorDictBase):
+        """One epoch's minibatches: a random permutation of the batch's rows (``rows``) or steps
+        (``transitions``, each ``[n, 1]``: n sequences of one step, from stored state), cut in order.
+
+        The loss reads no ``"next"`` entry once GAE has written the advantage and value target, so the
+        epoch's batch leaves it out (half of a stateful network's bytes) and is gathered in one
+        permuted copy; the minibatches are views of it, the same samples as gathering each alone.
+        """
+        epoch = data.exclude("next")
         if self.minibatch == "rows":
-            for idx in torch.randperm(data.shape[0]).split(self.cfg.minibatch_rows):
-                yield data[idx]
+            perm = torch.randperm(epoch.shape[0])
+            yield from epoch[perm].split(self.cfg.minibatch_rows, 0)
         else:
-            flat = data.reshape(-1)
-            for idx in torch.randperm(flat.shape[0]).split(self.cfg.minibatch_size):
-                yield flat[idx].unsqueeze(-1)  # [n, 1]: n sequences of one step, from stored state
+            flat = epoch.reshape(-1)
+            perm = torch.randperm(flat.shape[0])
+            for batch in flat[perm].split(self.cfg.minibatch_size, 0):
+                yield batch.unsqueeze(-1)
 
     def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
         if self.check_finite:
@@ -87,7 +100,7 @@ class PPOLearner:
                     check_loss({k: out[k] for k in LOSS_TERMS if k in out.keys()}, self.updates + 1, frames)
                 self.optim.zero_grad()
                 total.backward()
-                norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+                norm = clip_grad_norm(self.trainable, self.max_grad_norm)
                 if self.check_finite:
                     check_grad_norm(norm, self.updates + 1, frames)
                 self.optim.step()

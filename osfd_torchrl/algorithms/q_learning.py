@@ -35,7 +35,7 @@ from ..modules import IS_INIT
 from .dqn_loss import LeanDQNLoss
 from .exploration import QValueEGreedyModule
 from .finite import check_batch, check_grad_norm, check_loss
-from .optim import make_adam
+from .optim import clip_grad_norm, make_adam
 from .sarsa_loss import SARSALoss
 
 
@@ -179,7 +179,7 @@ class QLearner:
                 check_loss({"loss": loss}, self.updates + 1, frames)
             self.optim.zero_grad()
             loss.backward()
-            norm = torch.nn.utils.clip_grad_norm_(self.trainable, self.max_grad_norm, foreach=True)
+            norm = clip_grad_norm(self.trainable, self.max_grad_norm)
             if self.check_finite:
                 check_grad_norm(norm, self.updates + 1, frames)
             self.optim.step()
