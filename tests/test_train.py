@@ -248,23 +248,27 @@ def test_fused_adam_makes_the_same_steps_as_plain_adam():
 
 
 @pytest.mark.parametrize("scale", [0.5, 1.0, 1.0 + 1e-7, 2.0, float("nan")])
-def test_gradient_clipping_matches_torch_on_both_sides_of_the_threshold(scale):
+def test_gradient_clipping_matches_torch_on_both_sides_of_the_threshold(scale, monkeypatch):
     """The learners' clipping skips only a scaling by exactly 1: gradients and norm bit for bit what
     ``clip_grad_norm_`` gives, below, at (within its 1e-6), above the limit and on a NaN gradient."""
     from osfd_torchrl.algorithms.optim import clip_grad_norm
 
     torch.manual_seed(0)
-    mine, ref = [torch.nn.Parameter(torch.randn(s)) for s in ((4, 3), (3,), (2, 2, 2))], []
+    mine = [torch.nn.Parameter(torch.randn(s)) for s in ((4, 3), (3,), (2, 2, 2))]
     for p in mine:
         p.grad = torch.randn_like(p)
-    if scale != scale:  # NaN
+    total = torch.nn.utils.get_total_norm([p.grad for p in mine]).item()
+    max_norm = total * (2.0 if scale != scale else scale)  # NaN: a finite limit, a NaN gradient
+    if scale != scale:
         mine[1].grad[0] = float("nan")
     ref = [torch.nn.Parameter(p.detach().clone()) for p in mine]
     for p, q in zip(mine, ref):
         q.grad = p.grad.clone()
-    total = torch.nn.utils.get_total_norm([p.grad for p in mine]).item()
-    max_norm = total * (1.0 if scale != scale else scale)
+    scaled = []
+    monkeypatch.setattr(torch.nn.utils, "clip_grads_with_norm_",
+                        lambda *a, _f=torch.nn.utils.clip_grads_with_norm_, **k: scaled.append(1) or _f(*a, **k))
     got = clip_grad_norm(mine, max_norm)
+    assert scaled == ([] if scale == 2.0 else [1])  # skipped only where torch's factor is exactly 1
     want = torch.nn.utils.clip_grad_norm_(ref, max_norm, foreach=True)
     torch.testing.assert_close(got, want, rtol=0, atol=0, equal_nan=True)
     for p, q in zip(mine, ref):
@@ -293,6 +297,7 @@ def test_ppo_minibatches_are_a_permutation_of_the_batch_and_lose_nothing_the_los
     the "next" entry; each holds the same samples as gathering its indices from the full batch, and
     ClipPPOLoss computes the same terms on it as on the full entries."""
     from torch.testing import assert_close
+    from torchrl.modules import set_recurrent_mode
 
     from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
@@ -303,7 +308,7 @@ def test_ppo_minibatches_are_a_permutation_of_the_batch_and_lose_nothing_the_los
     collector = make_collector(cfg, learner.policy, 50)
     data = next(iter(collector)).exclude("state_value", ("next", "state_value"))
     collector.shutdown()
-    with torch.no_grad():
+    with torch.no_grad(), set_recurrent_mode(scheme == "rows"):  # as PPOLearner.update runs it
         learner.gae(data)
     torch.manual_seed(3)
     batches = list(learner._minibatches(data))
@@ -322,9 +327,38 @@ def test_ppo_minibatches_are_a_permutation_of_the_batch_and_lose_nothing_the_los
         assert "next" not in batch.keys()
         assert set(batch.keys(True, True)) == set(full.exclude("next").keys(True, True))
         assert_close(batch.to_dict(), full.exclude("next").to_dict(), rtol=0, atol=0)
-        torch.manual_seed(0)
-        out = learner.loss(batch)
-        torch.manual_seed(0)
-        ref = learner.loss(full)
+        with set_recurrent_mode(scheme == "rows"):
+            torch.manual_seed(0)
+            out = learner.loss(batch)
+            torch.manual_seed(0)
+            ref = learner.loss(full)
         for k in ("loss_objective", "loss_critic", "loss_entropy"):
             assert_close(out[k], ref[k], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("family, scheme", [("osfd", "rows"), ("drqn", "rows"), ("osfd", "transitions")])
+def test_ppo_rows_minibatches_train_through_time_from_unit_importance_weights(family, scheme):
+    """algo.minibatch=rows runs the loss in recurrent mode (each row's state carried along the sequence
+    from its first step, so gradients flow back through time), transitions in step mode (each step from
+    its stored state); either way the first minibatch recomputes the collected log-probabilities
+    (importance weights 1, nothing clipped). Before, the loss ran in the modules' default step mode for
+    rows too: no BPTT, against the docs."""
+    from torchrl.modules import recurrent_mode
+
+    from osfd_torchrl.train import make_collector, make_learner
+    from osfd_torchrl.training.builders import build_env
+
+    cfg = cfg_of("algo=ppo", f"model={family}", "env=cartpole", *FAST, *PPO_FAST, f"algo.minibatch={scheme}",
+                 "algo.epochs=1")
+    learner = make_learner(cfg, build_env(cfg.env, 0))
+    collector = make_collector(cfg, learner.policy, 50)
+    data = next(iter(collector))
+    collector.shutdown()
+    modes, outs = [], []
+    forward = learner.loss.forward
+    learner.loss.forward = lambda td: modes.append(recurrent_mode()) or outs.append(forward(td)) or outs[-1]
+    learner.update(data, 50)
+    assert modes and set(modes) == {scheme == "rows"}
+    first = outs[0]
+    assert first["clip_fraction"].item() == 0.0
+    assert abs(first["kl_approx"].item()) < 1e-5

@@ -90,11 +90,13 @@ class PPOLearner:
             check_batch(data, frames)
         data = data.exclude("state_value", ("next", "state_value"))
         stats = {"loss_objective": [], "loss_critic": [], "entropy": [], "clip_fraction": []}
+        rows = self.minibatch == "rows"  # GAE and the loss in recurrent mode: rows train through time (BPTT)
         for _ in range(self.cfg.epochs):
-            with torch.no_grad(), set_recurrent_mode(self.minibatch == "rows"):
+            with torch.no_grad(), set_recurrent_mode(rows):
                 self.gae(data)
             for batch in self._minibatches(data):
-                out = self.loss(batch)
+                with set_recurrent_mode(rows):
+                    out = self.loss(batch)
                 total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
                 if self.check_finite:
                     check_loss({k: out[k] for k in LOSS_TERMS if k in out.keys()}, self.updates + 1, frames)
