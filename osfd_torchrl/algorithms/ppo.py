@@ -75,15 +75,11 @@ class PPOLearner:
         epoch's batch leaves it out (half of a stateful network's bytes) and is gathered in one
         permuted copy; the minibatches are views of it, the same samples as gathering each alone.
         """
-        epoch = data.exclude("next")
-        if self.minibatch == "rows":
-            perm = torch.randperm(epoch.shape[0])
-            yield from epoch[perm].split(self.cfg.minibatch_rows, 0)
-        else:
-            flat = epoch.reshape(-1)
-            perm = torch.randperm(flat.shape[0])
-            for batch in flat[perm].split(self.cfg.minibatch_size, 0):
-                yield batch.unsqueeze(-1)
+        rows = self.minibatch == "rows"
+        pool = data.exclude("next") if rows else data.exclude("next").reshape(-1)
+        size = self.cfg.minibatch_rows if rows else self.cfg.minibatch_size
+        for batch in pool[torch.randperm(pool.shape[0])].split(size, 0):
+            yield batch if rows else batch.unsqueeze(-1)
 
     def update(self, data: TensorDictBase, frames: int) -> dict[str, float]:
         if self.check_finite:
