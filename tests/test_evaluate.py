@@ -65,6 +65,7 @@ def test_load_policy_reproduces_the_runs_own_evaluation_exactly(runs, name):
     result, _ = metered_evaluation(load_env(run), policy, cfg.eval.episodes, cfg.eval.max_steps, networks=policy.policy)
     assert result["returns"] == saved["returns"] and result["lengths"] == saved["lengths"]
     assert result.get("successes") == saved.get("successes")
+    assert result["action_counts"] == saved["action_counts"] and sum(saved["action_counts"]) == sum(saved["lengths"])
     assert result["energy"] == saved["energy"]  # every synaptic operation of every decision: the same activity
 
     with torch.no_grad():  # the check can fail: other weights act (and spike) otherwise
@@ -72,6 +73,27 @@ def test_load_policy_reproduces_the_runs_own_evaluation_exactly(runs, name):
     other, _ = metered_evaluation(load_env(run), policy, cfg.eval.episodes, cfg.eval.max_steps,
                                   networks=policy.policy)
     assert other["energy"]["acs_per_decision"] != saved["energy"]["acs_per_decision"]
+
+
+def test_the_evaluation_counts_actions_and_a_policy_blind_to_its_observation_has_share_one():
+    from torchrl.envs.utils import RandomPolicy
+
+    from osfd_torchrl.envs.factory import make_env
+    from osfd_torchrl.training.evaluate import evaluate
+
+    env = make_env("maze:u_shape", seed=0)
+
+    def always_3(td):  # one action whatever the observation
+        return td.set("action", torch.nn.functional.one_hot(torch.tensor(3), 4))
+
+    blind = evaluate(env, always_3, 2, 30)
+    assert blind["action_counts"] == [0, 0, 0, sum(blind["lengths"])] and blind["top_action_share"] == 1.0
+    torch.manual_seed(0)
+    rand = evaluate(env, RandomPolicy(env.action_spec), 2, 30)
+    assert sum(rand["action_counts"]) == sum(rand["lengths"]) and min(rand["action_counts"]) > 0
+    assert 0.25 <= rand["top_action_share"] < 0.5
+    pendulum = make_env("Pendulum-v1", seed=0)  # a continuous action: nothing to count
+    assert "action_counts" not in evaluate(pendulum, RandomPolicy(pendulum.action_spec), 1, 5)
 
 
 def test_a_loaded_policy_runs_in_a_plain_rollout_and_a_collector(runs):

@@ -1,5 +1,7 @@
 """The paper comparison: the paper's orderings judged by a Welch t interval of the seed-mean difference."""
 
+import json
+
 import yaml
 from test_report import make_run
 
@@ -128,3 +130,40 @@ def test_the_ablation_panels_reference_is_the_default_osfd_only_and_unfinished_s
     panels = curve_panels(runs, "maze-u_shape r=1")
     assert [set(refs) for _, _, refs in panels] == [set(), {"dqn-osfd"}]
     assert "Sensitivity" not in comparison_markdown([g[0] for g in runs.values()])  # cap has not finished
+
+
+def with_episodes(run, returns, lengths, **extra):
+    """Give ``run``'s eval.json these evaluation episodes (and its mean)."""
+    ev = json.loads((run / "eval.json").read_text())
+    ev.update(returns=returns, lengths=lengths, mean=sum(returns) / len(returns), **extra)
+    (run / "eval.json").write_text(json.dumps(ev))
+
+
+def test_runs_playing_another_cells_episodes_are_counted_and_grouped(tmp_path):
+    west = ([-300.0, -310.0, -290.0], [50, 60, 40])  # one policy's episodes, seed 0's evaluation env
+    for noise in (0.1, 0.3):
+        for family in ("osfd", "ann"):
+            env = {"kind": "pacman", "label": "pacman-capsuleClassic", "noise": noise}
+            run = make_run(tmp_path, f"{family}{noise}", family=family, seed=0, ret=0.0, env=env)
+            with_episodes(run, *west, **({"top_action_share": 1.0} if family == "osfd" and noise == 0.3 else {}))
+    env = {"kind": "pacman", "label": "pacman-capsuleClassic", "noise": 0.1}
+    with_episodes(make_run(tmp_path, "drqn", family="drqn", seed=0, ret=0.0, env=env), [-300.0, -310.0, -291.0],
+                  west[1])  # one episode apart: another policy
+    with_episodes(make_run(tmp_path, "osfd_s1", family="osfd", seed=1, ret=0.0, env=env), *west)  # other seed
+    for family in ("osfd", "ann"):  # a solved deterministic maze: every episode alike, nothing told apart
+        with_episodes(make_run(tmp_path, f"maze{family}", family=family, seed=0, ret=0.0), [0.99] * 3, [12] * 3)
+    text = comparison_markdown(find_runs(tmp_path))
+    section = text[text.index("## Final policies that play another cell's episodes"):]
+    assert "| pacman-capsuleClassic r=1 noise=0.1 | dqn-osfd | 1 of 2 | 3 | not recorded |" in section
+    assert "| pacman-capsuleClassic r=1 noise=0.3 | dqn-osfd | 1 of 1 | 3 | 1.000 ± 0.000 (n=1) |" in section
+    assert "| pacman-capsuleClassic | 0 | 4 | 4 | -300.00 |" in section
+    assert "drqn" not in section.split("## ")[1] and "maze-u_shape" not in section.split("## ")[1]
+    greedy = row_of(text, "| pacman-capsuleClassic r=1 noise=0.3 | dqn-osfd | 1 |")
+    assert greedy.endswith("| 1.000 ± 0.000 |")
+
+
+def test_without_matching_runs_there_is_no_such_section(tmp_path):
+    for seed in range(2):
+        with_episodes(make_run(tmp_path, f"osfd{seed}", seed=seed, ret=0.0), [0.5, 0.9], [30, 10])
+        with_episodes(make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.0), [0.6, 0.9], [25, 10])
+    assert "another cell's episodes" not in comparison_markdown(find_runs(tmp_path))

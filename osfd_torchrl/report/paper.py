@@ -9,8 +9,9 @@ not judged with one seed a side); each tally also says what holds after Holm's c
 
 Then sample efficiency from the runs' evaluation curves (``efficiency``): the same orderings judged by the
 AUC, frames to a threshold, and table 1's "trains faster" as training seconds to that threshold; the final
-policy against a uniform-random policy (``<runs_dir>/random/*.json``); and the paper's radius and noise
-claims as differences of differences. Sections whose data are absent are left out or say so.
+policy against a uniform-random policy (``<runs_dir>/random/*.json``); the runs whose greedy policy
+plays another cell's evaluation episodes (``behaviour``: one policy on both sides of a claim); and the
+paper's radius and noise claims as differences of differences. Sections whose data are absent are left out or say so.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .behaviour import replays, top_action_share
 from .collect import RandomBaseline, Run, find_random, find_runs
 from .efficiency import (
     CENSORED,
@@ -326,12 +328,15 @@ def _greedy_vs_training_section(runs: list[Run]) -> list[str]:
     """Per cell: the greedy final policy beside the training episodes of the last ``LATE`` of the frames
     (the same network, exploring: epsilon-greedy for DQN, sampled actions for PPO)."""
     columns = [cell_values(runs, final_mean), cell_values(runs, late_training),
-               cell_values(runs, _final_success), cell_values(runs, lambda r: late_training(r, "success_rate"))]
+               cell_values(runs, _final_success), cell_values(runs, lambda r: late_training(r, "success_rate")),
+               cell_values(runs, top_action_share)]
     rows = []
     for key in sorted(columns[0]):
         if key not in columns[1]:
             continue
         vals = [fmt_value(*mean_std(c[key])) if key in c else "-" for c in columns]
+        if key in columns[4] and len(columns[4][key]) < len(columns[0][key]):
+            vals[4] += f" (n={len(columns[4][key])})"
         rows.append([key[0], key[1], str(len(columns[0][key])), *vals])
     if not rows:
         return []
@@ -341,10 +346,49 @@ def _greedy_vs_training_section(runs: list[Run]) -> list[str]:
             "same network exploring (epsilon-greedy for DQN, at its final epsilon; sampled actions for PPO), from "
             "the training log (`metrics.csv`'s running return and success rate). A greedy policy far below its "
             "own training episodes has values good enough to act on with a little noise but gets stuck without "
-            "it (loops); one below them both has not learned the task. Mean ± std over seeds; not a claim of "
-            "the paper, a reading aid for the tables above.", "",
+            "it (loops); one below them both has not learned the task. The top-action share is the greedy "
+            "policy's most frequent action's share of its evaluation steps (1.0: one action whatever it sees; "
+            "recorded in `eval.json` by runs made since it was added, n says how many). Mean ± std over seeds; "
+            "not a claim of the paper, a reading aid for the tables above.", "",
             _table(["env", "method", "n", "greedy final return", f"training return ({late})",
-                    "greedy final success", f"training success ({late})"], rows), ""]
+                    "greedy final success", f"training success ({late})", "greedy top-action share"], rows), ""]
+
+
+def _replay_section(runs: list[Run]) -> list[str]:
+    """Per cell with such runs: how many of its runs played exactly the evaluation episodes of a run of
+    another cell (same layout and seed; ``behaviour.replays``); then each such group of runs."""
+    matched = replays(runs)
+    cells: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for r in runs:
+        if r.finished:
+            cells[(r.env, r.method)].append(r)
+    rows = []
+    for key, group in sorted(cells.items()):
+        hits = [r for r in group if r.path in matched]
+        if not hits:
+            continue
+        others = {(o.env, o.method) for r in hits for o in matched[r.path]}
+        shares = [s for s in map(top_action_share, hits) if s is not None]
+        share = fmt_value(*mean_std(shares)) + f" (n={len(shares)})" if shares else "not recorded"
+        rows.append([key[0], key[1], f"{len(hits)} of {len(group)}", str(len(others)), share])
+    if not rows:
+        return []
+    groups: dict[tuple, list[Run]] = {}
+    for path, others in matched.items():
+        members = sorted([*others, next(r for r in runs if r.path == path)], key=lambda r: str(r.path))
+        groups.setdefault(tuple(str(r.path) for r in members), members)
+    group_rows = [[m[0].env_base, str(m[0].seed), str(len(m)), str(len({(r.env, r.method) for r in m})),
+                   fmt_value(float(m[0].eval["mean"]))]
+                  for m in sorted(groups.values(), key=lambda m: (m[0].env_base, m[0].seed))]
+    return ["## Final policies that play another cell's episodes", "",
+            "A run is counted when its greedy evaluation episodes (returns and lengths, in order; at least two "
+            "distinct episodes) are exactly those of a run of another cell on the same layout and seed. The "
+            "evaluation env is seeded by the seed alone, so such runs act alike at every step whatever their "
+            "method or noise: a claim between two such cells compares one policy with itself, and its interval "
+            "says nothing about the methods. Top-action share as above.", "",
+            _table(["env", "method", "runs", "other cells matched", "their top-action share"], rows), "",
+            "Each group of runs that played the same episodes:", "",
+            _table(["layout", "seed", "runs", "cells", "their return"], group_rows), ""]
 
 
 RANDOM_VERDICT = {"supported": "above random", "contradicted": "below random", "tied": "as random",
@@ -494,7 +538,7 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
     parts = _cells_section(scores) + _claims_section(scores) + _auc_claims_section(runs)
     parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
     parts += _energy_section(runs) + _random_section(scores, baselines or []) + _greedy_vs_training_section(runs)
-    parts += _sweep_section(runs) + _sensitivity_section(every)
+    parts += _replay_section(runs) + _sweep_section(runs) + _sensitivity_section(every)
     return "\n".join(parts) + "\n"
 
 

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import torch
+from torchrl.data import Categorical, OneHot
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.modules.utils import get_primers_from_module
 
@@ -29,8 +30,21 @@ def policy_device(policy) -> torch.device | None:
     return None if first is None else first.device
 
 
+def action_counts(env, data) -> torch.Tensor | None:
+    """How often each action was taken in the rollout ``data`` (shape ``[n_actions]``, int64) for an env
+    with one discrete action (one-hot or an index); None for any other action space (continuous, multi-)."""
+    spec = env.action_spec
+    if type(spec) is OneHot:
+        return data[env.action_key].reshape(-1, spec.shape[-1]).to(torch.int64).sum(0)
+    if type(spec) is Categorical:
+        return torch.bincount(data[env.action_key].reshape(-1).to(torch.int64), minlength=int(spec.n))
+    return None
+
+
 def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, recorder=None) -> dict:
-    """Mean, std and per-episode returns (and success where the env reports it) of ``episodes`` runs.
+    """Mean, std and per-episode returns (and success where the env reports it) of ``episodes`` runs; for
+    a discrete action, how often the policy took each action over them (``action_counts``) and the most
+    frequent action's share of all steps (``top_action_share``: 1.0 for a policy that ignores what it sees).
 
     ``recorder``: an ``EpisodeRecorder`` that records every episode (``result["videos"]`` lists the files).
     """
@@ -41,7 +55,7 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
     cap = max_steps or 100_000
     device = policy_device(policy)
     cast = device is not None and device != (env.device or torch.device("cpu"))  # e.g. a cuda policy, a cpu env
-    returns, successes, lengths = [], [], []
+    returns, successes, lengths, counts = [], [], [], None
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
             acting = policy if recorder is None else recorder.watch(policy)
@@ -50,6 +64,9 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
                 recorder.finish(data)
             returns.append(float(data["next", "reward"].sum()))
             lengths.append(int(data.shape[-1]))
+            taken = action_counts(env, data)
+            if taken is not None:
+                counts = taken.cpu() if counts is None else counts + taken.cpu()
             if ("next", "success") in data.keys(True):
                 successes.append(bool(data["next", "success"].reshape(-1, data.shape[-1])[..., -1].any()))
     t = torch.tensor(returns)
@@ -58,6 +75,9 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
     if successes:
         out["success_rate"] = sum(successes) / len(successes)
         out["successes"] = successes
+    if counts is not None and int(counts.sum()) > 0:
+        out["action_counts"] = counts.tolist()
+        out["top_action_share"] = int(counts.max()) / int(counts.sum())
     if recorder is not None:
         out["videos"] = list(recorder.videos)
     return out
