@@ -198,7 +198,7 @@ def test_the_greedy_final_policy_is_shown_beside_the_last_fifth_of_training(tmp_
     assert late_training(runs[0]) == pytest.approx(0.9) and late_training(runs[0], "success_rate") == 0.9
     text = comparison_markdown(runs)
     row = row_of(text, "| maze-u_shape r=1 | dqn-drqn | 2 |")
-    assert row.endswith("| 0.300 ± 0.100 | 0.900 ± 0.000 | 0.300 ± 0.100 | 0.900 ± 0.000 |")
+    assert row.endswith("| 0.300 ± 0.100 | 0.900 ± 0.000 | 0.300 ± 0.100 | 0.900 ± 0.000 | - |")
 
 
 def test_the_energy_table_averages_table_1s_setting_only(tmp_path):
