@@ -66,6 +66,7 @@ def test_load_policy_reproduces_the_runs_own_evaluation_exactly(runs, name):
     assert result["returns"] == saved["returns"] and result["lengths"] == saved["lengths"]
     assert result.get("successes") == saved.get("successes")
     assert result["action_counts"] == saved["action_counts"] and sum(saved["action_counts"]) == sum(saved["lengths"])
+    assert result["actions_sha256"] == saved["actions_sha256"]
     assert result["energy"] == saved["energy"]  # every synaptic operation of every decision: the same activity
 
     with torch.no_grad():  # the check can fail: other weights act (and spike) otherwise
@@ -76,22 +77,27 @@ def test_load_policy_reproduces_the_runs_own_evaluation_exactly(runs, name):
 
 
 def test_the_evaluation_counts_actions_and_a_policy_blind_to_its_observation_has_share_one():
+    from torchrl.envs import GymEnv
     from torchrl.envs.utils import RandomPolicy
 
     from osfd_torchrl.envs.factory import make_env
     from osfd_torchrl.training.evaluate import evaluate
 
-    env = make_env("maze:u_shape", seed=0)
-
     def always_3(td):  # one action whatever the observation
         return td.set("action", torch.nn.functional.one_hot(torch.tensor(3), 4))
 
-    blind = evaluate(env, always_3, 2, 30)
+    blind = evaluate(make_env("maze:u_shape", seed=0), always_3, 2, 30)
     assert blind["action_counts"] == [0, 0, 0, sum(blind["lengths"])] and blind["top_action_share"] == 1.0
+    assert evaluate(make_env("maze:u_shape", seed=0), always_3, 2, 30)["actions_sha256"] == blind["actions_sha256"]
     torch.manual_seed(0)
+    env = make_env("maze:u_shape", seed=0)
     rand = evaluate(env, RandomPolicy(env.action_spec), 2, 30)
     assert sum(rand["action_counts"]) == sum(rand["lengths"]) and min(rand["action_counts"]) > 0
-    assert 0.25 <= rand["top_action_share"] < 0.5
+    assert rand["top_action_share"] < 0.5 and rand["actions_sha256"] != blind["actions_sha256"]
+    index = GymEnv("CartPole-v1", categorical_action_encoding=True)  # an action index, not one-hot
+    index.set_seed(0)
+    left = evaluate(index, lambda td: td.set("action", torch.tensor(0)), 1, 50)
+    assert left["action_counts"] == [left["lengths"][0], 0] and left["top_action_share"] == 1.0
     pendulum = make_env("Pendulum-v1", seed=0)  # a continuous action: nothing to count
     assert "action_counts" not in evaluate(pendulum, RandomPolicy(pendulum.action_spec), 1, 5)
 

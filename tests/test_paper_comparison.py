@@ -140,26 +140,42 @@ def with_episodes(run, returns, lengths, **extra):
 
 
 def test_runs_playing_another_cells_episodes_are_counted_and_grouped(tmp_path):
-    west = ([-300.0, -310.0, -290.0], [50, 60, 40])  # one policy's episodes, seed 0's evaluation env
+    west = ([-300.0, -310.0, -290.0, -305.0, -295.0], [50, 60, 40, 55, 45])  # one policy, seed 0's episodes
+    capsule = {"kind": "pacman", "label": "pacman-capsuleClassic"}
     for noise in (0.1, 0.3):
         for family in ("osfd", "ann"):
-            env = {"kind": "pacman", "label": "pacman-capsuleClassic", "noise": noise}
-            run = make_run(tmp_path, f"{family}{noise}", family=family, seed=0, ret=0.0, env=env)
+            run = make_run(tmp_path, f"{family}{noise}", family=family, seed=0, ret=0.0,
+                           env={**capsule, "noise": noise})
             with_episodes(run, *west, **({"top_action_share": 1.0} if family == "osfd" and noise == 0.3 else {}))
-    env = {"kind": "pacman", "label": "pacman-capsuleClassic", "noise": 0.1}
-    with_episodes(make_run(tmp_path, "drqn", family="drqn", seed=0, ret=0.0, env=env), [-300.0, -310.0, -291.0],
-                  west[1])  # one episode apart: another policy
+    env = {**capsule, "noise": 0.1}
+    with_episodes(make_run(tmp_path, "drqn", family="drqn", seed=0, ret=0.0, env=env), [-300.0, -310.0, -290.0,
+                  -305.0, -296.0], west[1])  # one episode apart: another policy
     with_episodes(make_run(tmp_path, "osfd_s1", family="osfd", seed=1, ret=0.0, env=env), *west)  # other seed
     for family in ("osfd", "ann"):  # a solved deterministic maze: every episode alike, nothing told apart
         with_episodes(make_run(tmp_path, f"maze{family}", family=family, seed=0, ret=0.0), [0.99] * 3, [12] * 3)
+    grid = {"kind": "pacman", "label": "pacman-smallGrid"}
+    for family in ("osfd", "ann"):  # two ways to die: equal by chance as often as not, too weak to match
+        with_episodes(make_run(tmp_path, f"grid{family}", family=family, seed=0, ret=0.0, env=grid),
+                      [-508.0, -506.0, -508.0], [8, 16, 8])
     text = comparison_markdown(find_runs(tmp_path))
-    section = text[text.index("## Final policies that play another cell's episodes"):]
+    section = text[text.index("## Final policies that play another cell's episodes"):].split("\n## ")[0]
     assert "| pacman-capsuleClassic r=1 noise=0.1 | dqn-osfd | 1 of 2 | 3 | not recorded |" in section
     assert "| pacman-capsuleClassic r=1 noise=0.3 | dqn-osfd | 1 of 1 | 3 | 1.000 ± 0.000 (n=1) |" in section
     assert "| pacman-capsuleClassic | 0 | 4 | 4 | -300.00 |" in section
-    assert "drqn" not in section.split("## ")[1] and "maze-u_shape" not in section.split("## ")[1]
+    assert not {"drqn", "maze-u_shape", "smallGrid"} & set(section.replace("|", " ").split())
     greedy = row_of(text, "| pacman-capsuleClassic r=1 noise=0.3 | dqn-osfd | 1 |")
     assert greedy.endswith("| 1.000 ± 0.000 |")
+
+
+def test_action_digests_decide_a_match_where_both_runs_record_one(tmp_path):
+    grid = {"kind": "pacman", "label": "pacman-smallGrid"}
+    few = ([-508.0, -506.0], [8, 16])  # too few distinct episodes to match on them alone
+    for family, digest in (("osfd", "ab12"), ("ann", "ab12"), ("drqn", "cd34")):
+        with_episodes(make_run(tmp_path, family, family=family, seed=0, ret=0.0, env=grid), *few,
+                      actions_sha256=digest)
+    section = comparison_markdown(find_runs(tmp_path)).split("## Final policies that play")[1].split("\n## ")[0]
+    assert "| pacman-smallGrid r=1 | dqn-osfd | 1 of 1 | 1 |" in section
+    assert "| pacman-smallGrid r=1 | dqn-ann | 1 of 1 | 1 |" in section and "dqn-drqn" not in section
 
 
 def test_without_matching_runs_there_is_no_such_section(tmp_path):

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .behaviour import replays, top_action_share
+from .behaviour import MIN_DISTINCT, replays, top_action_share
 from .collect import RandomBaseline, Run, find_random, find_runs
 from .efficiency import (
     CENSORED,
@@ -326,7 +326,8 @@ def _final_success(run: Run) -> float | None:
 
 def _greedy_vs_training_section(runs: list[Run]) -> list[str]:
     """Per cell: the greedy final policy beside the training episodes of the last ``LATE`` of the frames
-    (the same network, exploring: epsilon-greedy for DQN, sampled actions for PPO)."""
+    (the same network, exploring: epsilon-greedy for DQN, sampled actions for PPO), and the greedy
+    policy's top-action share where recorded."""
     columns = [cell_values(runs, final_mean), cell_values(runs, late_training),
                cell_values(runs, _final_success), cell_values(runs, lambda r: late_training(r, "success_rate")),
                cell_values(runs, top_action_share)]
@@ -347,7 +348,7 @@ def _greedy_vs_training_section(runs: list[Run]) -> list[str]:
             "the training log (`metrics.csv`'s running return and success rate). A greedy policy far below its "
             "own training episodes has values good enough to act on with a little noise but gets stuck without "
             "it (loops); one below them both has not learned the task. The top-action share is the greedy "
-            "policy's most frequent action's share of its evaluation steps (1.0: one action whatever it sees; "
+            "policy's most frequent action's share of its evaluation steps (1.0: the same action at every step; "
             "recorded in `eval.json` by runs made since it was added, n says how many). Mean ± std over seeds; "
             "not a claim of the paper, a reading aid for the tables above.", "",
             _table(["env", "method", "n", "greedy final return", f"training return ({late})",
@@ -381,11 +382,14 @@ def _replay_section(runs: list[Run]) -> list[str]:
                    fmt_value(float(m[0].eval["mean"]))]
                   for m in sorted(groups.values(), key=lambda m: (m[0].env_base, m[0].seed))]
     return ["## Final policies that play another cell's episodes", "",
-            "A run is counted when its greedy evaluation episodes (returns and lengths, in order; at least two "
-            "distinct episodes) are exactly those of a run of another cell on the same layout and seed. The "
-            "evaluation env is seeded by the seed alone, so such runs act alike at every step whatever their "
-            "method or noise: a claim between two such cells compares one policy with itself, and its interval "
-            "says nothing about the methods. Top-action share as above.", "",
+            "A run is counted when its greedy evaluation acted at every step like a run of another cell on the "
+            "same layout and seed: the evaluation env is seeded by the seed alone, so such runs play the same "
+            "episodes whatever their method. Runs that record the digest of their action sequence "
+            "(`actions_sha256` in `eval.json`) match when the digests and episodes are equal; older runs when "
+            f"their episodes (returns and lengths, in order) are equal and at least {MIN_DISTINCT} of them "
+            "distinct (fewer tell policies apart too weakly). For those seeds a claim between the two cells "
+            "compares one policy with itself, and its interval says nothing about the methods. Top-action "
+            "share as above.", "",
             _table(["env", "method", "runs", "other cells matched", "their top-action share"], rows), "",
             "Each group of runs that played the same episodes:", "",
             _table(["layout", "seed", "runs", "cells", "their return"], group_rows), ""]

@@ -11,6 +11,7 @@ moved back (``env.rollout(..., auto_cast_to_device=True)``).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import sys
 from pathlib import Path
 
@@ -30,21 +31,25 @@ def policy_device(policy) -> torch.device | None:
     return None if first is None else first.device
 
 
-def action_counts(env, data) -> torch.Tensor | None:
-    """How often each action was taken in the rollout ``data`` (shape ``[n_actions]``, int64) for an env
-    with one discrete action (one-hot or an index); None for any other action space (continuous, multi-)."""
-    spec = env.action_spec
+def taken_actions(env, data) -> tuple[torch.Tensor, int] | None:
+    """The action indices of the rollout ``data`` (int64, flattened in ``data``'s order: every env of a
+    batch, step by step) and the number of actions, for an env with one discrete action (one-hot or an
+    index); None for any other action space (continuous, multi-discrete: those specs are other classes,
+    so the exact type is checked, not ``isinstance``)."""
+    spec, action = env.action_spec, data[env.action_key]
     if type(spec) is OneHot:
-        return data[env.action_key].reshape(-1, spec.shape[-1]).to(torch.int64).sum(0)
+        return action.reshape(-1, spec.shape[-1]).to(torch.int64).argmax(-1).cpu(), int(spec.shape[-1])
     if type(spec) is Categorical:
-        return torch.bincount(data[env.action_key].reshape(-1).to(torch.int64), minlength=int(spec.n))
+        return action.reshape(-1).to(torch.int64).cpu(), int(spec.n)
     return None
 
 
 def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, recorder=None) -> dict:
     """Mean, std and per-episode returns (and success where the env reports it) of ``episodes`` runs; for
-    a discrete action, how often the policy took each action over them (``action_counts``) and the most
-    frequent action's share of all steps (``top_action_share``: 1.0 for a policy that ignores what it sees).
+    a discrete action, how often the policy took each action over them (``action_counts``, every env of
+    a batched env counted), the most frequent action's share of all steps (``top_action_share``; 1.0:
+    the same action at every step) and a digest of the whole action sequence (``actions_sha256``, 16 hex
+    digits: two evaluations on one seed act alike at every step exactly when theirs are equal).
 
     ``recorder``: an ``EpisodeRecorder`` that records every episode (``result["videos"]`` lists the files).
     """
@@ -55,7 +60,7 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
     cap = max_steps or 100_000
     device = policy_device(policy)
     cast = device is not None and device != (env.device or torch.device("cpu"))  # e.g. a cuda policy, a cpu env
-    returns, successes, lengths, counts = [], [], [], None
+    returns, successes, lengths, actions, n_actions = [], [], [], [], 0
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
             acting = policy if recorder is None else recorder.watch(policy)
@@ -64,9 +69,10 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
                 recorder.finish(data)
             returns.append(float(data["next", "reward"].sum()))
             lengths.append(int(data.shape[-1]))
-            taken = action_counts(env, data)
+            taken = taken_actions(env, data)
             if taken is not None:
-                counts = taken.cpu() if counts is None else counts + taken.cpu()
+                actions.append(taken[0])
+                n_actions = taken[1]
             if ("next", "success") in data.keys(True):
                 successes.append(bool(data["next", "success"].reshape(-1, data.shape[-1])[..., -1].any()))
     t = torch.tensor(returns)
@@ -75,9 +81,12 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
     if successes:
         out["success_rate"] = sum(successes) / len(successes)
         out["successes"] = successes
-    if counts is not None and int(counts.sum()) > 0:
+    if actions and sum(a.numel() for a in actions) > 0:
+        every = torch.cat(actions)
+        counts = torch.bincount(every, minlength=n_actions)
         out["action_counts"] = counts.tolist()
-        out["top_action_share"] = int(counts.max()) / int(counts.sum())
+        out["top_action_share"] = int(counts.max()) / every.numel()
+        out["actions_sha256"] = hashlib.sha256(every.numpy().tobytes()).hexdigest()[:16]
     if recorder is not None:
         out["videos"] = list(recorder.videos)
     return out
