@@ -165,6 +165,11 @@ def test_runs_playing_another_cells_episodes_are_counted_and_grouped(tmp_path):
     assert not {"drqn", "maze-u_shape", "smallGrid"} & set(section.replace("|", " ").split())
     greedy = row_of(text, "| pacman-capsuleClassic r=1 noise=0.3 | dqn-osfd | 1 |")
     assert greedy.endswith("| 1.000 ± 0.000 |")
+    # the claims between those cells compare one policy with itself for seed 0 (of 1 with both sides)
+    assert "| pacman-capsuleClassic r=1 noise=0.3 | dqn-osfd > dqn-ann | 1 | 1 |" in section
+    assert "| pacman-capsuleClassic (radius=1) | dqn-osfd loses less than dqn-ann from noise 0.1 to 0.3 | 1 | 1 |" \
+        in section
+    assert "noise=0.1 | dqn-osfd > dqn-drqn" not in section  # drqn plays another policy
 
 
 def test_action_digests_decide_a_match_where_both_runs_record_one(tmp_path):

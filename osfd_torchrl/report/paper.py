@@ -41,7 +41,7 @@ from .efficiency import (
     thresholds,
 )
 from .stats import MARGINS, Contrast, holm, margin_for, verdict, welch_contrast
-from .tables import _table, cell_values, final_mean, fmt_value, mean_std, sweep_cells
+from .tables import _table, cell_values, final_mean, fmt_value, mean_std, setting, sweep_cells
 
 # (our env label, our method label) -> (paper mean, paper std, where in the paper)
 MAZE = {"u_shape": (0.936, 0.015, 0.309, 0.260, 0.014, 0.001, 1.021, 0.015),
@@ -381,6 +381,12 @@ def _replay_section(runs: list[Run]) -> list[str]:
     group_rows = [[m[0].env_base, str(m[0].seed), str(len(m)), str(len({(r.env, r.method) for r in m})),
                    fmt_value(float(m[0].eval["mean"]))]
                   for m in sorted(groups.values(), key=lambda m: (m[0].env_base, m[0].seed))]
+    claim_rows = _one_policy_claims(runs, matched)
+    claims = ["Claims with one policy on every side for some seeds (their runs all play each other's "
+              "episodes): the paper's orderings above and the noise claims below (their lowest and highest "
+              "noise cells).", "",
+              _table(["env", "claim", "seeds with runs on every side", "seeds with one policy on every side"],
+                     claim_rows), ""] if claim_rows else []
     return ["## Final policies that play another cell's episodes", "",
             "A run is counted when its greedy evaluation acted at every step like a run of another cell on the "
             "same layout and seed: the evaluation env is seeded by the seed alone, so such runs play the same "
@@ -392,7 +398,40 @@ def _replay_section(runs: list[Run]) -> list[str]:
             "share as above.", "",
             _table(["env", "method", "runs", "other cells matched", "their top-action share"], rows), "",
             "Each group of runs that played the same episodes:", "",
-            _table(["layout", "seed", "runs", "cells", "their return"], group_rows), ""]
+            _table(["layout", "seed", "runs", "cells", "their return"], group_rows), "", *claims]
+
+
+def _one_policy_claims(runs: list[Run], matched: dict[Path, list[Run]]) -> list[list[str]]:
+    """Per claim whose cells hold, for some seed, runs that all replay each other: (env, claim, seeds with
+    a run in every cell, such seeds). The claims: the paper's orderings and the noise claims' end cells."""
+    by_cell: dict[tuple[str, str], dict[int, Run]] = defaultdict(dict)
+    for r in runs:
+        if r.finished:
+            by_cell[(r.env, r.method)][r.seed] = r
+    claims = [(env, f"{win} > {lose}", [(env, win), (env, lose)]) for env, win, lose in paper_claims()]
+    noise_levels: dict[tuple[str, str], dict[float, str]] = defaultdict(dict)
+    for r in runs:
+        env = r.config["env"]
+        if env.get("noise") is not None:
+            noise_levels[(r.env_base, setting(env, "radius"))][float(env["noise"])] = r.env
+    for (base, radius), labels in sorted(noise_levels.items()):
+        if len(labels) > 1:
+            lo, hi = labels[min(labels)], labels[max(labels)]
+            claims += [(f"{base} (radius={radius})", f"dqn-osfd loses less than {other} from noise {min(labels):g} to "
+                        f"{max(labels):g}", [(lo, "dqn-osfd"), (lo, other), (hi, "dqn-osfd"), (hi, other)])
+                       for other in ("dqn-ann", "dqn-drqn")]
+    rows = []
+    for env, claim, cells in claims:
+        seeds = set.intersection(*(set(by_cell.get(c, {})) for c in cells))
+        alike = [s for s in seeds if _one_policy([by_cell[c][s] for c in cells], matched)]
+        if alike:
+            rows.append([env, claim, str(len(seeds)), str(len(alike))])
+    return rows
+
+
+def _one_policy(members: list[Run], matched: dict[Path, list[Run]]) -> bool:
+    """Whether every run of ``members`` replays every other one."""
+    return all(b.path in {o.path for o in matched.get(a.path, [])} for a in members for b in members if a is not b)
 
 
 RANDOM_VERDICT = {"supported": "above random", "contradicted": "below random", "tied": "as random",
