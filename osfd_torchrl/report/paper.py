@@ -41,7 +41,7 @@ from .efficiency import (
     thresholds,
 )
 from .stats import MARGINS, Contrast, holm, margin_for, verdict, welch_contrast
-from .tables import _table, cell_values, final_mean, fmt_value, mean_std, setting, sweep_cells
+from .tables import _table, cell_values, final_mean, fmt_value, grouped, mean_std, setting, sweep_cells
 
 # (our env label, our method label) -> (paper mean, paper std, where in the paper)
 MAZE = {"u_shape": (0.936, 0.015, 0.309, 0.260, 0.014, 0.001, 1.021, 0.015),
@@ -357,14 +357,12 @@ def _greedy_vs_training_section(runs: list[Run]) -> list[str]:
 
 def _replay_section(runs: list[Run]) -> list[str]:
     """Per cell with such runs: how many of its runs played exactly the evaluation episodes of a run of
-    another cell (same layout and seed; ``behaviour.replays``); then each such group of runs."""
+    another cell (same layout and seed; ``behaviour.replays``); then each such group of runs, and the
+    claims with one policy on every side for some seeds."""
     matched = replays(runs)
-    cells: dict[tuple[str, str], list[Run]] = defaultdict(list)
-    for r in runs:
-        if r.finished:
-            cells[(r.env, r.method)].append(r)
+    cells = grouped([r for r in runs if r.finished])
     rows = []
-    for key, group in sorted(cells.items()):
+    for key, group in cells.items():
         hits = [r for r in group if r.path in matched]
         if not hits:
             continue
@@ -374,14 +372,15 @@ def _replay_section(runs: list[Run]) -> list[str]:
         rows.append([key[0], key[1], f"{len(hits)} of {len(group)}", str(len(others)), share])
     if not rows:
         return []
+    by_path = {r.path: r for r in runs}
     groups: dict[tuple, list[Run]] = {}
     for path, others in matched.items():
-        members = sorted([*others, next(r for r in runs if r.path == path)], key=lambda r: str(r.path))
+        members = sorted([*others, by_path[path]], key=lambda r: str(r.path))
         groups.setdefault(tuple(str(r.path) for r in members), members)
     group_rows = [[m[0].env_base, str(m[0].seed), str(len(m)), str(len({(r.env, r.method) for r in m})),
                    fmt_value(float(m[0].eval["mean"]))]
                   for m in sorted(groups.values(), key=lambda m: (m[0].env_base, m[0].seed))]
-    claim_rows = _one_policy_claims(runs, matched)
+    claim_rows = _one_policy_claims(runs, cells, matched)
     claims = ["Claims with one policy on every side for some seeds (their runs all play each other's "
               "episodes): the paper's orderings above and the noise claims below (their lowest and highest "
               "noise cells).", "",
@@ -401,29 +400,26 @@ def _replay_section(runs: list[Run]) -> list[str]:
             _table(["layout", "seed", "runs", "cells", "their return"], group_rows), "", *claims]
 
 
-def _one_policy_claims(runs: list[Run], matched: dict[Path, list[Run]]) -> list[list[str]]:
+def _one_policy_claims(runs: list[Run], cells: dict[tuple[str, str], list[Run]],
+                       matched: dict[Path, list[Run]]) -> list[list[str]]:
     """Per claim whose cells hold, for some seed, runs that all replay each other: (env, claim, seeds with
-    a run in every cell, such seeds). The claims: the paper's orderings and the noise claims' end cells."""
-    by_cell: dict[tuple[str, str], dict[int, Run]] = defaultdict(dict)
-    for r in runs:
-        if r.finished:
-            by_cell[(r.env, r.method)][r.seed] = r
+    a run in every cell, such seeds). The claims: the paper's orderings, and the noise claims at the ends
+    ``_sweep_claims`` judges them on (``_ends``)."""
+    by_seed = {key: {r.seed: r for r in group} for key, group in cells.items()}
     claims = [(env, f"{win} > {lose}", [(env, win), (env, lose)]) for env, win, lose in paper_claims()]
-    noise_levels: dict[tuple[str, str], dict[float, str]] = defaultdict(dict)
-    for r in runs:
-        env = r.config["env"]
-        if env.get("noise") is not None:
-            noise_levels[(r.env_base, setting(env, "radius"))][float(env["noise"])] = r.env
-    for (base, radius), labels in sorted(noise_levels.items()):
-        if len(labels) > 1:
-            lo, hi = labels[min(labels)], labels[max(labels)]
-            claims += [(f"{base} (radius={radius})", f"dqn-osfd loses less than {other} from noise {min(labels):g} to "
-                        f"{max(labels):g}", [(lo, "dqn-osfd"), (lo, other), (hi, "dqn-osfd"), (hi, other)])
-                       for other in ("dqn-ann", "dqn-drqn")]
+    label = {(r.env_base, setting(r.config["env"], "radius"), float(r.config["env"].get("noise") or 0)): r.env
+             for r in runs}
+    for (base, radius), by_x in sweep_cells(runs, "noise", "radius", lambda r: r.seed if r.finished else None).items():
+        for other in ("dqn-ann", "dqn-drqn"):
+            ends = _ends(by_x, "dqn-osfd", other)
+            if ends is not None:
+                lo, hi = label[(base, radius, ends[0])], label[(base, radius, ends[1])]
+                claims.append((f"{base} (radius={radius})", _sweep_columns("noise", other, *ends)[0],
+                               [(lo, "dqn-osfd"), (lo, other), (hi, "dqn-osfd"), (hi, other)]))
     rows = []
-    for env, claim, cells in claims:
-        seeds = set.intersection(*(set(by_cell.get(c, {})) for c in cells))
-        alike = [s for s in seeds if _one_policy([by_cell[c][s] for c in cells], matched)]
+    for env, claim, keys in claims:
+        seeds = set.intersection(*(set(by_seed.get(k, {})) for k in keys))
+        alike = [s for s in seeds if _one_policy([by_seed[k][s] for k in keys], matched)]
         if alike:
             rows.append([env, claim, str(len(seeds)), str(len(alike))])
     return rows
