@@ -10,10 +10,11 @@ import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.modules import EGreedyModule, QValueModule
+from torchrl.modules import EGreedyModule
 from torchrl.objectives import DQNLoss, HardUpdate
 
 from osfd_torchrl import make_model
+from osfd_torchrl.algorithms import FirstMaxQValueModule
 from osfd_torchrl.envs import make_env
 
 
@@ -23,7 +24,8 @@ def main(frames: int = 1000, seed: int = 0) -> dict:
     spec = env.action_spec  # one-hot over the 4 compass moves
     net = make_model("osfd", env.observation_spec["observation"].shape, spec.shape[-1], hidden_sizes=(128, 128))
     env.append_transform(net.make_tensordict_primer())  # lif_v0, lif_v1, lif_psi0, lif_psi1: zeros at reset
-    qnet = TensorDictSequential(net, QValueModule(spec=spec))  # writes action_value and the greedy action
+    # TorchRL's QValueModule, except at a tie of action values (binary spikes do tie): one action, the first
+    qnet = TensorDictSequential(net, FirstMaxQValueModule(spec=spec))  # writes action_value and the greedy action
     explore = EGreedyModule(spec, eps_init=1.0, eps_end=0.1, annealing_num_steps=frames)
     collector = Collector(env, TensorDictSequential(qnet, explore), frames_per_batch=100, total_frames=frames)
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(frames), batch_size=32)

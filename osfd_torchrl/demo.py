@@ -14,9 +14,10 @@ from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import GymEnv, StepCounter, TransformedEnv
-from torchrl.modules import EGreedyModule, QValueModule
+from torchrl.modules import EGreedyModule
 from torchrl.objectives import DQNLoss, HardUpdate
 
+from .algorithms.exploration import FirstMaxQValueModule
 from .models import make_model
 
 
@@ -26,7 +27,8 @@ def main(frames: int = 3000, seed: int = 0) -> None:
     env.set_seed(seed)
     spec = env.action_spec
     qnet = make_model("osfd", env.observation_spec["observation"].shape, spec.shape[-1], hidden_sizes=(128, 128))
-    qnet_head = TensorDictSequential(qnet, QValueModule(spec=spec))
+    # QValueModule, except at a tie of action values (binary spikes do tie): one action, the first maximal
+    qnet_head = TensorDictSequential(qnet, FirstMaxQValueModule(spec=spec))
     explore = EGreedyModule(spec, eps_init=1.0, eps_end=0.1, annealing_num_steps=frames // 2)
     policy = TensorDictSequential(qnet_head, explore)
     collector = Collector(env, policy, frames_per_batch=100, total_frames=frames,

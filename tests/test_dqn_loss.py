@@ -5,6 +5,8 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from tensordict.nn import TensorDictSequential
+from torchrl.modules import QValueModule
 from torchrl.objectives import DQNLoss
 
 from osfd_torchrl.algorithms.dqn_loss import LeanDQNLoss
@@ -65,11 +67,14 @@ def test_lean_dqn_loss_equals_torchrls_dqn_loss(model, algo, replay):
 @pytest.mark.parametrize("algo", ["dqn", "ddqn"])
 def test_a_tie_of_next_action_values_is_worth_the_max_not_the_sum(algo):
     """All target action values equal (read-out weights zero, biases 0.5): the next state is worth 0.5.
-    TorchRL's DQN loss through QValueModule sums the tied values (4 x 0.5)."""
+    TorchRL's DQN loss through QValueModule sums the tied values (4 x 0.5); through the learner's
+    FirstMaxQValueModule it takes the max, as LeanDQNLoss does."""
     learner, cfg = _learner_and_sample("ann", algo, "single")
     kwargs = dict(action_space=learner.explore.spec, delay_value=True, double_dqn=algo == "ddqn")
-    lean, torchrl = LeanDQNLoss(learner.qnet, **kwargs), DQNLoss(learner.qnet, **kwargs)
-    for loss in (lean, torchrl):
+    plain = TensorDictSequential(learner.qnet[0], QValueModule(spec=learner.explore.spec))
+    lean, ours, torchrl = (LeanDQNLoss(learner.qnet, **kwargs), DQNLoss(learner.qnet, **kwargs),
+                           DQNLoss(plain, **kwargs))
+    for loss in (lean, ours, torchrl):
         loss.make_value_estimator(gamma=0.9)
         with torch.no_grad():
             for name, t in loss.target_value_network_params.items(True, True):
@@ -84,6 +89,7 @@ def test_a_tie_of_next_action_values_is_worth_the_max_not_the_sum(algo):
     reward, done = sample.get(("next", "reward")).squeeze(-1), sample.get(("next", "done")).squeeze(-1)
     target = reward + 0.9 * 0.5 * (~done).float()
     torch.testing.assert_close(lean(sample.clone())["loss"], ((pred - target) ** 2).mean(), rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(ours(sample.clone())["loss"], ((pred - target) ** 2).mean(), rtol=1e-5, atol=1e-6)
     if algo == "dqn":  # (Double DQN's next action comes from the online network, untied here)
         assert torchrl(sample.clone())["loss"] != lean(sample.clone())["loss"]
 

@@ -1,5 +1,7 @@
 """QValueEGreedyModule acts exactly as TorchRL's QValueModule followed by EGreedyModule."""
 
+from pathlib import Path
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -8,7 +10,7 @@ from torchrl.data import Categorical, OneHot
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule, QValueModule
 
-from osfd_torchrl.algorithms.exploration import QValueEGreedyModule
+from osfd_torchrl.algorithms.exploration import FirstMaxQValueModule, QValueEGreedyModule
 
 
 def _policies(n_actions=4, eps=0.5):
@@ -56,6 +58,48 @@ def test_tied_action_values_give_one_action_the_first_maximal_one():
     untied = TensorDict({"observation": torch.randn(5, 6)}, [5])
     linear.weight.data.normal_()
     assert torch.equal(nested(untied.clone())["action"], fused(untied.clone())["action"])  # otherwise the same
+
+
+def test_greedy_qvalue_module_takes_the_first_maximal_action_at_a_tie():
+    spec = OneHot(4)
+    values = torch.tensor([[0.3, 0.7, 0.7, 0.1], [0.2, 0.2, 0.2, 0.2], [0.9, 0.1, 0.5, 0.0]])
+    td = FirstMaxQValueModule(spec=spec)(TensorDict({"action_value": values}, [3]))
+    assert torch.equal(td["action"], torch.tensor([[0, 1, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]]))
+    torch.testing.assert_close(td["chosen_action_value"], torch.tensor([[0.7], [0.2], [0.9]]))
+    untied = TensorDict({"action_value": torch.randn(7, 4)}, [7])
+    theirs = QValueModule(spec=spec)(untied.clone())
+    for key in ("action", "chosen_action_value"):
+        assert torch.equal(FirstMaxQValueModule(spec=spec)(untied.clone())[key], theirs[key])
+
+
+def test_evaluation_of_a_q_learner_with_tied_action_values_takes_one_action_each_step():
+    # how it failed: an ANN DQN's greedy evaluation on contestClassic sent a two-hot action to the env
+    from hydra import compose, initialize_config_dir
+
+    from osfd_torchrl.train import make_learner
+    from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.evaluate import evaluate
+
+    conf = str(Path(__file__).parents[1] / "conf")
+    with initialize_config_dir(config_dir=conf, version_base="1.3"):
+        cfg = compose("config", overrides=["logger.progress=false", "env=contestClassic", "model=ann",
+                                           "model.hidden_sizes=[16]"])
+    torch.manual_seed(0)
+    learner = make_learner(cfg, build_env(cfg.env, 0, 1))
+    for p in learner.qnet.parameters():
+        p.data.zero_()  # every action value 0: a tie of all five at every step
+    result = evaluate(build_env(cfg.env, 1, 1), learner.eval_policy, 2, 30)
+    assert result["episodes"] == 2 and result["top_action_share"] == 1.0  # the first action, every step
+
+
+def test_an_env_names_the_action_row_that_is_not_one_hot():
+    from osfd_torchrl.envs.pacman.torchrl_env import PacmanTorchEnv
+
+    env = PacmanTorchEnv("mediumClassic")
+    td = env.reset()
+    td["action"] = torch.tensor([[0, 1, 1, 0, 0]])
+    with pytest.raises(ValueError, match=r"not one-hot: row 0 is \[0, 1, 1, 0, 0\]"):
+        env.step(td)
 
 
 def test_epsilon_schedule_and_state_dict_are_egreedys():

@@ -30,7 +30,7 @@ from torchrl.objectives import DQNLoss
 from torchrl.objectives.dqn import _select_action_value
 from torchrl.objectives.utils import distance_loss
 
-from .exploration import greedy_one_hot
+from .exploration import FirstMaxQValueModule, greedy_one_hot
 
 
 class BoundNetworks:
@@ -74,8 +74,9 @@ class LeanDQNLoss(BoundNetworks, DQNLoss):
         vn = self.value_network
         head = vn.module[-1] if isinstance(vn, TensorDictSequential) and len(vn.module) == 2 else None
         # the network before a plain Q-value module (one-hot actions, no mask) runs alone: its greedy
-        # action and value are taken here as QValueModule takes them
-        self._q_head = (type(head) is QValueModule and head.action_space == "one_hot" and self.action_space == "one_hot"
+        # action and value are taken here as FirstMaxQValueModule takes them (the first maximal at a tie)
+        self._q_head = (type(head) in (QValueModule, FirstMaxQValueModule) and head.action_space == "one_hot"
+                        and self.action_space == "one_hot"
                         and head.action_mask_key is None and head.action_value_key == self.tensor_keys.action_value)
 
     def _q_values(self, network, td: TensorDictBase) -> torch.Tensor:

@@ -12,6 +12,10 @@ exact tie of action values. There ``QValueModule``'s one-hot action is 1 at ever
 chosen value their sum), which is no action: a spiking network's binary features do tie exactly (an
 OSFD-DQN run on the spiral maze stopped on one at frame ~27k, the env refusing ``[0, 1, 1, 0]``). Here
 the greedy action is the first maximal one, as ``argmax`` and ``QValueModule``'s categorical actions take it.
+
+``FirstMaxQValueModule`` is ``QValueModule`` with that same greedy one-hot action: the greedy (evaluation)
+policy ``TensorDictSequential(net, FirstMaxQValueModule(spec))`` needs it as much as collection does (an
+ANN DQN run on contestClassic stopped on a tie in a learning-curve evaluation at frame 15,000).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, expand_as_right
 from torchrl.data import OneHot
 from torchrl.envs.utils import ExplorationType, exploration_type
-from torchrl.modules import EGreedyModule
+from torchrl.modules import EGreedyModule, QValueModule
 
 
 class QValueEGreedyModule(EGreedyModule):
@@ -65,6 +69,17 @@ class QValueEGreedyModule(EGreedyModule):
         tensordict.set(self.action_key, action)
         tensordict.set(self.chosen_action_value_key, chosen)
         return tensordict
+
+
+class FirstMaxQValueModule(QValueModule):
+    """``QValueModule`` (same arguments) whose one-hot action is the first maximal action value at a tie,
+    one action always; its ``chosen_action_value`` is then the max, not the tied values' sum. Reads
+    ``action_value`` ``[*B, n_actions]``, writes ``action`` (long, same shape) and ``chosen_action_value``
+    ``[*B, 1]``; other action spaces are ``QValueModule``'s."""
+
+    @staticmethod
+    def _one_hot(value: torch.Tensor) -> torch.Tensor:
+        return greedy_one_hot(value)[0]
 
 
 def greedy_one_hot(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -27,13 +27,13 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
-from torchrl.modules import EGreedyModule, QValueModule
+from torchrl.modules import EGreedyModule
 from torchrl.objectives import HardUpdate, SoftUpdate
 
 from ..errors import ConfigError
 from ..modules import IS_INIT
 from .dqn_loss import LeanDQNLoss
-from .exploration import QValueEGreedyModule
+from .exploration import FirstMaxQValueModule, QValueEGreedyModule
 from .finite import check_batch, check_grad_norm, check_loss
 from .optim import clip_grad_norm, make_adam
 from .sarsa_loss import SARSALoss
@@ -81,7 +81,7 @@ def add_next_action(data: TensorDictBase) -> TensorDictBase:
 
 @dataclass
 class QLearner:
-    qnet: TensorDictSequential  # network + QValueModule (greedy: the evaluation policy)
+    qnet: TensorDictSequential  # network + FirstMaxQValueModule (greedy: the evaluation policy)
     policy: TensorDictSequential  # network + QValueEGreedyModule (collection)
     explore: EGreedyModule
     loss: torch.nn.Module
@@ -224,7 +224,7 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
     device = torch.device(device)
     net = net.to(device)  # before the loss is built (see the module docstring)
     action_spec = action_spec.to(device)  # EGreedyModule draws its random actions from the spec
-    qnet = TensorDictSequential(net, QValueModule(spec=action_spec))
+    qnet = TensorDictSequential(net, FirstMaxQValueModule(spec=action_spec))
     # collection: the network, then QValueModule's greedy action and EGreedyModule's exploration in one
     # module (algorithms/exploration.py: the same actions, bit for bit, without two modules' plumbing)
     explore = QValueEGreedyModule(action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,

@@ -17,6 +17,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Composite, OneHot, Unbounded
 from torchrl.envs import EnvBase
 
+from .actions import not_one_hot
 from .native import counter_specs, done_spec
 
 
@@ -112,7 +113,7 @@ class BatchedGymEnv(EnvBase):
         n = self.n_actions
         if tuple(action.shape) != tuple(self.action_spec.shape) or not (action.sum(-1) == 1).all():
             raise ValueError(f"action must be one-hot over {n} actions with shape {tuple(self.action_spec.shape)}, "
-                             f"got shape {tuple(action.shape)}")
+                             f"got shape {tuple(action.shape)}{not_one_hot(action)}")
         a = action.to(torch.uint8).argmax(-1).cpu().numpy()
         B = self.batch_size[0]
         reward = np.zeros(B, dtype=np.float32)

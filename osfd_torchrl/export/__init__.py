@@ -60,13 +60,14 @@ def _acting_policy(policy: nn.Module, core, env) -> nn.Module:
         return policy
     from tensordict.nn import TensorDictSequential
     from torchrl.data import OneHot
-    from torchrl.modules import QValueModule
+
+    from ..algorithms.exploration import FirstMaxQValueModule
 
     spec = env.action_spec
     if not isinstance(spec, OneHot):
         raise ConfigError(f"the frozen-tau agreement is measured on discrete (one-hot) actions; the env has "
                           f"{type(spec).__name__} actions")
-    return TensorDictSequential(policy, QValueModule(spec=spec, action_value_key=core.out_key))
+    return TensorDictSequential(policy, FirstMaxQValueModule(spec=spec, action_value_key=core.out_key))
 
 
 def to_nir(policy_or_run_dir, *, freeze_tau: bool | Sequence[float] = False, dt: float = DEFAULT_DT,

@@ -26,6 +26,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Composite, OneHot, Unbounded
 from torchrl.envs import EnvBase
 
+from ..actions import not_one_hot
 from ..native import counter_specs, done_spec, flag_spec
 from ..window import pad_channels
 from .engine import GOAL_RADIUS, SCALE, PointMazeBoards, draw_episode, locations
@@ -265,11 +266,7 @@ class BatchedMazeEnv(EnvBase):
                 idx = a.argmax(-1)
                 if np.array_equal(a, self._one_hot[idx]):
                     return self._compass[idx]
-            bad = ""
-            if a.shape == (n, self.n_actions):
-                rows = np.flatnonzero((a != self._one_hot[a.argmax(-1)]).any(-1))
-                bad = f" that is not one-hot: row {rows[0]} is {a[rows[0]].tolist()}" + \
-                      (f" ({len(rows)} such rows)" if len(rows) > 1 else "")
+            bad = not_one_hot(a) if a.shape == (n, self.n_actions) else ""
             raise ValueError(f"action must be one-hot over {self.n_actions} compass moves with shape "
                              f"({n}, {self.n_actions}) (one row per board), got shape {tuple(a.shape)}{bad}")
         if a.shape != (n, 2) or not (np.isfinite(a).all() and (np.abs(a) <= 1.0).all()):

@@ -15,6 +15,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Composite, OneHot, Unbounded
 from torchrl.envs import EnvBase
 
+from ..actions import not_one_hot
 from ..native import counter_specs, done_spec, flag_spec
 from ..window import check_radius
 from .batched import BatchedPacman
@@ -92,7 +93,7 @@ class PacmanTorchEnv(EnvBase):
         action = tensordict.get("action")
         if action.shape[-1] != 5 or not ((action == 0) | (action == 1)).all() or not (action.sum(-1) == 1).all():
             raise ValueError(f"action must be one-hot over 5 moves with shape {tuple(self.action_spec.shape)}, "
-                             f"got shape {tuple(action.shape)}")
+                             f"got shape {tuple(action.shape)}{not_one_hot(action)}")
         a = action.to(torch.uint8).argmax(-1).cpu().numpy()
         u = self.rng.random((self.engine.B, self.engine.G))
         playing = ~(self.engine.win | self.engine.lose)
