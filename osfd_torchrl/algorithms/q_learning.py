@@ -225,8 +225,8 @@ def make_q_learner(cfg: DictConfig, net: torch.nn.Module, action_spec, state_key
     net = net.to(device)  # before the loss is built (see the module docstring)
     action_spec = action_spec.to(device)  # EGreedyModule draws its random actions from the spec
     qnet = TensorDictSequential(net, FirstMaxQValueModule(spec=action_spec))
-    # collection: the network, then QValueModule's greedy action and EGreedyModule's exploration in one
-    # module (algorithms/exploration.py: the same actions, bit for bit, without two modules' plumbing)
+    # collection: the network, then qnet's greedy action (the first maximal at a tie) and EGreedyModule's
+    # exploration in one module (algorithms/exploration.py: the same actions, without two modules' plumbing)
     explore = QValueEGreedyModule(action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
                                   annealing_num_steps=cfg.eps_decay_frames)
     policy = TensorDictSequential(net, explore)
