@@ -8,7 +8,8 @@ checkpoints, so a killed run resumes there) and, once it has finished, its small
 copied under ``--runs`` (default ``benchmarks/results/reproduction/runs/<sweep>/<run>/``), which is committed.
 A run whose files are there is done: the next call runs only what is missing, sweep by sweep in the order
 of the paper's tables and seed by seed within a sweep (so a part cut short leaves a sweep's cells with as
-many seeds as each other), until
+many seeds as each other), then the extra seeds ``benchmarks/reproduce_more_seeds.yaml`` lists for the cells
+of orderings the sweeps' own seeds left unresolved (the study's second stage, seed by seed across them), until
 ``--max-hours`` has passed (no run starts after it; running ones finish). Then the report is rebuilt from
 everything under ``--runs`` (``python -m osfd_torchrl.report``, ``comparison.md``) and ``progress.md``
 lists every cell's finished seeds against the plan.
@@ -48,6 +49,8 @@ SWEEPS = ("maze_dqn", "maze_tau", "maze_tau_max", "pacman_dqn", "pacman_tau", "p
           "maze_radius", "pacman_radius", "dmlab_ppo", "pacman_noise_contest")
 KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
 TRAIN = "python -m osfd_torchrl.train"
+# The cells taken past their sweep's own seeds (the study's second stage), and to how many.
+MORE_SEEDS = ROOT / "benchmarks" / "reproduce_more_seeds.yaml"
 
 
 @dataclass(frozen=True)
@@ -94,18 +97,64 @@ def expand(params: dict[str, str]) -> list[tuple[str, ...]]:
     return [tuple(run) for run in BasicSweeper.split_arguments(parsed, None)[0]]
 
 
-def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = ()) -> list[PlannedRun]:
+def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = (),
+         more_seeds: Path | None = MORE_SEEDS) -> list[PlannedRun]:
     """Every run of the named sweeps, one sweep after the other, each seed-major: all its cells' seed 0,
-    then seed 1, ... (a part cut short leaves the sweep's cells with as many seeds as each other)."""
-    runs = []
+    then seed 1, ... (a part cut short leaves the sweep's cells with as many seeds as each other); then,
+    with the sweeps' own seeds (``seeds`` None), the extra seeds ``more_seeds`` lists for some of their
+    cells, seed-major across all of those cells."""
+    runs, more = [], []
     for name in names:
         params = sweep_params(name)
         if "seed" not in params:
             raise SystemExit(f"error: conf/reproduce/{name}.yaml sweeps no seed (a cell needs seeds)")
         if seeds is not None:
             params["seed"] = f"range({seeds})"
-        runs += sorted((PlannedRun(name, o, extra) for o in expand(params)), key=lambda r: r.seed)  # stable
-    return runs
+        own = sorted((PlannedRun(name, o, extra) for o in expand(params)), key=lambda r: r.seed)  # stable
+        runs += own
+        if seeds is None and more_seeds is not None:
+            more += _more_seeds(name, params, own, more_seeds)
+    return runs + sorted(more, key=lambda r: r.seed)
+
+
+@functools.cache
+def _more_seeds_file(path: Path) -> tuple[int, dict[str, tuple[str, ...]]]:
+    """``(seeds, {sweep: cells})`` of a more-seeds file, checked for its shape."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as e:
+        raise SystemExit(f"error: {_shown(path)}: cannot read it as YAML ({e})") from None
+    if not isinstance(data, dict) or set(data) != {"seeds", "cells"}:
+        raise SystemExit(f"error: {_shown(path)}: expected the keys seeds and cells, got "
+                         f"{sorted(data) if isinstance(data, dict) else type(data).__name__}")
+    seeds, cells = data["seeds"], data["cells"]
+    if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
+        raise SystemExit(f"error: {_shown(path)}: seeds must be a whole number >= 1, got {seeds!r}")
+    if not isinstance(cells, dict) or not all(isinstance(v, list) and all(isinstance(c, str) for c in v)
+                                              for v in cells.values()):
+        raise SystemExit(f"error: {_shown(path)}: cells must map a sweep to a list of cell names")
+    unknown = sorted(set(cells) - set(SWEEPS))
+    if unknown:
+        raise SystemExit(f"error: {_shown(path)}: unknown sweeps {', '.join(unknown)} (valid sweeps: "
+                         f"{', '.join(SWEEPS)})")
+    return seeds, {k: tuple(v) for k, v in cells.items()}
+
+
+def _more_seeds(name: str, params: dict[str, str], own: list[PlannedRun], path: Path) -> list[PlannedRun]:
+    """The runs that take the cells ``path`` lists for sweep ``name`` from their own seeds to its ``seeds``
+    (named and ordered as the sweep's own runs: the seeds a sweep of ``range(seeds)`` would add)."""
+    target, cells = _more_seeds_file(path)
+    wanted = cells.get(name, ())
+    have = {r.cell for r in own}
+    for cell in wanted:
+        if cell not in have:
+            raise SystemExit(f"error: {_shown(path)}: {name} has no cell {cell!r} (its cells: "
+                             f"{', '.join(sorted(have))})")
+    new = [s for s in range(target) if s not in {r.seed for r in own}]
+    if not wanted or not new:
+        return []
+    params = {**params, "seed": ",".join(map(str, new))}
+    return [r for r in (PlannedRun(name, o, own[0].extra) for o in expand(params)) if r.cell in wanted]
 
 
 def select(runs: list[PlannedRun], where: str) -> list[PlannedRun]:
@@ -388,7 +437,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--only", default=",".join(SWEEPS), help="comma-separated sweeps (default: all)")
     parser.add_argument("--where", default="", help="only runs with these overrides, e.g. env=s_shape,model=osfd")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time")
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per cell (default: the configs' own)")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="seeds per cell, every cell (default: the configs' own and reproduce_more_seeds.yaml's)")
     parser.add_argument("--max-hours", type=float, default=None, help="start no run after this many hours")
     parser.add_argument("--launcher", default="local", help="local, or a Hydra launcher (submitit_slurm, ...)")
     parser.add_argument("--random-episodes", type=int, default=RANDOM_EPISODES,

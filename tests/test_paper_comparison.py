@@ -63,6 +63,28 @@ def test_the_tally_says_what_holds_after_holms_correction(tmp_path):
     assert "With Holm's correction over these 3 (family-wise 5%): 0 supported, 1 contradicted." in text
 
 
+def test_an_ordering_given_more_seeds_keeps_its_verdict_at_the_first_five_beside(tmp_path):
+    # five seeds apart by little and noisily: not resolved; five more alike widen the gap beyond doubt
+    noise = (0.2, -0.2, 0.1, -0.1, 0.0)
+    for seed in range(10):
+        gap = 0.05 if seed < 5 else 0.6
+        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5 + (noise[seed] if seed < 5 else 0.0))
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.5 + gap + 0.001 * seed)
+    text = comparison_markdown(find_runs(tmp_path))
+    assert "verdict at seeds 0-4 |" in text
+    assert row_of(text, "dqn-osfd > dqn-ann", "[").endswith("| contradicted | not resolved |")
+    assert "at seeds 0-4 alone, of 1 claims with runs on both sides: 0 supported, 0 contradicted" in text
+    assert "second look" in text
+
+
+def test_with_five_seeds_a_cell_there_is_no_second_look_column(tmp_path):
+    for seed in range(5):
+        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.1 + 0.01 * seed)
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.9 - 0.01 * seed)
+    text = comparison_markdown(find_runs(tmp_path))
+    assert "verdict at seeds 0-4" not in text and "second look" not in text
+
+
 def _with_tau_max(run_dir, tau_max):
     cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
     cfg["model"]["tau_max"] = tau_max

@@ -39,25 +39,62 @@ def test_every_sweep_composes_with_its_first_run(name):
 
 
 def test_a_sweep_expands_into_named_runs_seed_by_seed():
-    runs = reproduce.plan(["maze_tau"])
+    runs = reproduce.plan(["maze_tau"], more_seeds=None)  # the sweep's own seeds
     assert len(runs) == 3 * 3 * 5 and len({r.name for r in runs}) == len(runs)
     assert [r.seed for r in runs[:9]] == [0] * 9  # every cell's first seed before any second one
     assert runs[0].name == "env=u_shape,model.tau=0.1,model=osfd_fixed,seed=0"  # Hydra's override_dirname
     assert runs[0].command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
                                "model.tau=0.1 seed=0")
     assert len(reproduce.plan(["maze_tau"], seeds=2)) == 18
-    both = reproduce.plan(["pacman_tau", "maze_tau"])
+    both = reproduce.plan(["pacman_tau", "maze_tau"], more_seeds=None)
     assert {r.sweep for r in both[:15]} == {"pacman_tau"} and [r.seed for r in both[15:24]] == [0] * 9
 
 
 def test_where_picks_cells_and_a_bad_filter_names_what_there_is():
-    runs = reproduce.plan(["maze_dqn"])
+    runs = reproduce.plan(["maze_dqn"], more_seeds=None)
     chosen = reproduce.select(runs, "env=s_shape,model=osfd")
     assert [r.seed for r in chosen] == [0, 1, 2, 3, 4] and reproduce.select(runs, "") == runs
     with pytest.raises(SystemExit, match="matches no planned run .*env=s_shape"):
         reproduce.select(runs, "env=s_shap")
     with pytest.raises(SystemExit, match="is not key=value"):
         reproduce.select(runs, "s_shape")
+
+
+def test_listed_cells_get_their_extra_seeds_after_every_sweeps_own(tmp_path):
+    more = tmp_path / "more.yaml"
+    cells = {"maze_tau": ["env=spiral,model.tau=0.5,model=osfd_fixed", "env=u_shape,model.tau=0.1,model=osfd_fixed"],
+             "pacman_tau": ["env=mediumClassic,model.tau=0.9,model=osfd_fixed"]}
+    more.write_text(yaml.safe_dump({"seeds": 7, "cells": cells}))
+    runs = reproduce.plan(["maze_tau", "pacman_tau"], more_seeds=more)
+    own, extra = runs[:60], runs[60:]
+    assert [r.seed for r in own] == [r.seed for r in reproduce.plan(["maze_tau", "pacman_tau"], more_seeds=None)]
+    assert [(r.seed, r.sweep) for r in extra] == [(s, w) for s in (5, 6) for w in ("maze_tau",) * 2 + ("pacman_tau",)]
+    assert extra[0].command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
+                                "model.tau=0.1 seed=5")  # named as a sweep of range(7) would name it
+    assert len(reproduce.plan(["maze_tau"], seeds=2, more_seeds=more)) == 18  # --seeds: exactly that many
+    text = reproduce.progress_markdown(runs, tmp_path)
+    assert "| maze_tau | env=spiral,model.tau=0.5,model=osfd_fixed | 0/7 | - | *not run* |" in text
+    assert "| maze_tau | env=s_shape,model.tau=0.5,model=osfd_fixed | 0/5 | - | *not run* |" in text
+
+
+@pytest.mark.parametrize("content, message", [
+    ({"seeds": 10, "cells": {"maze_tau": ["env=spiral,model=osfd_fixed"]}},
+     "maze_tau has no cell 'env=spiral,model=osfd_fixed' .its cells: env=s_shape,model.tau=0.1"),
+    ({"seeds": 10, "cells": {"maze_taux": []}}, "unknown sweeps maze_taux .valid sweeps: maze_dqn"),
+    ({"seeds": "ten", "cells": {}}, "seeds must be a whole number >= 1, got 'ten'"),
+    ({"seed": 10, "cells": {}}, "expected the keys seeds and cells, got .'cells', 'seed'."),
+    ({"seeds": 10, "cells": {"maze_tau": "env=spiral"}}, "cells must map a sweep to a list of cell names")])
+def test_a_bad_more_seeds_file_is_refused_naming_what_was_wrong(content, message, tmp_path):
+    more = tmp_path / "more.yaml"
+    more.write_text(yaml.safe_dump(content))
+    with pytest.raises(SystemExit, match=message):
+        reproduce.plan(["maze_tau"], more_seeds=more)
+
+
+def test_the_committed_more_seeds_file_names_cells_the_sweeps_have():
+    runs = reproduce.plan(list(reproduce.SWEEPS))
+    extra = runs[len(reproduce.plan(list(reproduce.SWEEPS), more_seeds=None)):]
+    assert len(extra) == 29 * 5 and {r.seed for r in extra} == {5, 6, 7, 8, 9}
 
 
 def test_an_unknown_sweep_is_named_with_the_valid_ones():

@@ -181,13 +181,33 @@ def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool)
     return rows, verdicts
 
 
-def _claims_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
+# The study's first stage: 5 seeds a cell. Cells whose orderings it left unresolved got more seeds
+# (benchmarks/reproduce_more_seeds.yaml); the verdict at the first seeds stays beside the final one.
+FIRST_SEEDS = 5
+
+
+def _claims_section(scores: dict[tuple[str, str], list[float]],
+                    first: dict[tuple[str, str], list[float]] | None = None) -> list[str]:
+    """The claims table; ``first``: the same cells at their first ``FIRST_SEEDS`` seeds, shown as a column
+    (with its tally) when some claim's cell has more seeds than that."""
     rows, verdicts = _judged_claims(scores, with_paper=True)
+    header = ["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"]
+    second_look = ""
+    if first is not None and any(len(v) > len(first.get(k, [])) for k, v in scores.items()):
+        first_rows, first_verdicts = _judged_claims(first, with_paper=True)
+        at_first = {(r[0], r[1]): r[-1] for r in first_rows}
+        rows = [[*r, at_first.get((r[0], r[1]), "-")] for r in rows]
+        header.append(f"verdict at seeds 0-{FIRST_SEEDS - 1}")
+        before = tally(first_verdicts)
+        second_look = (f" Some cells have more than {FIRST_SEEDS} seeds (the orderings left unresolved at "
+                       f"{FIRST_SEEDS} seeds got more; the last column is their verdict before): at seeds 0-"
+                       f"{FIRST_SEEDS - 1} alone, " + before[0].lower() + before[1:]
+                       + " An ordering judged again after more seeds is a second look at the same question: "
+                       "its 95% interval holds at 95% for one look, not two.")
     return ["## The paper's orderings, tested", "",
             f"The paper's tables make {len(paper_claims())} orderings in the envs this project runs. Difference of "
             "seed means (winner per the paper minus the other) with its 95% Welch t interval; "
-            + MARGIN_NOTE + " " + tally(verdicts), "",
-            _table(["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"], rows), ""]
+            + MARGIN_NOTE + " " + tally(verdicts) + second_look, "", _table(header, rows), ""]
 
 
 MARGIN_NOTE = ("*tied*: the interval lies inside the margin of practical equivalence, "
@@ -574,7 +594,8 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
     every, runs = runs, [r for r in runs if not r.is_sensitivity]
     scores = cell_values(runs, final_mean)
     ths = thresholds(runs)
-    parts = _cells_section(scores) + _claims_section(scores) + _auc_claims_section(runs)
+    first = cell_values([r for r in runs if r.seed < FIRST_SEEDS], final_mean)
+    parts = _cells_section(scores) + _claims_section(scores, first) + _auc_claims_section(runs)
     parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
     parts += _energy_section(runs) + _random_section(scores, baselines or []) + _greedy_vs_training_section(runs)
     parts += _replay_section(runs) + _sweep_section(runs) + _sensitivity_section(every)
