@@ -38,6 +38,12 @@ def test_every_sweep_composes_with_its_first_run(name):
         assert cfg.model.backbone == "auto" and cfg.env.backbone == "grid"  # the paper's grid net
 
 
+@pytest.mark.parametrize("name", [n for n in reproduce.SWEEPS if "algo" in reproduce.sweep_params(n)])
+def test_a_sweep_config_alone_trains_the_algorithm_its_runs_name(name):
+    # `+reproduce=dmlab_ppo env=...` without `algo=ppo` must not fall back to the default DQN
+    assert cfg_of(f"+reproduce={name}").algo.name == reproduce.sweep_params(name)["algo"]
+
+
 def test_a_sweep_expands_into_named_runs_seed_by_seed():
     runs = reproduce.plan(["maze_tau"], more_seeds=None)  # the sweep's own seeds
     assert len(runs) == 3 * 3 * 5 and len({r.name for r in runs}) == len(runs)

@@ -4,6 +4,7 @@
 # 4 envs x 128 steps; episodes at the levels' own budgets).
 defaults:
   - _budget
+  - override /algo: ppo  # a PPO sweep: `+reproduce=NAME` alone trains PPO, not the default DQN
 total_frames: 20480
 algo:
   num_envs: 4
