@@ -113,7 +113,7 @@ def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = ()
         own = sorted((PlannedRun(name, o, extra) for o in expand(params)), key=lambda r: r.seed)  # stable
         runs += own
         if seeds is None and more_seeds is not None:
-            more += _more_seeds(name, params, own, more_seeds)
+            more += _more_seeds(name, params, own, extra, more_seeds)
     return runs + sorted(more, key=lambda r: r.seed)
 
 
@@ -140,7 +140,8 @@ def _more_seeds_file(path: Path) -> tuple[int, dict[str, tuple[str, ...]]]:
     return seeds, {k: tuple(v) for k, v in cells.items()}
 
 
-def _more_seeds(name: str, params: dict[str, str], own: list[PlannedRun], path: Path) -> list[PlannedRun]:
+def _more_seeds(name: str, params: dict[str, str], own: list[PlannedRun], extra: tuple[str, ...],
+                path: Path) -> list[PlannedRun]:
     """The runs that take the cells ``path`` lists for sweep ``name`` from their own seeds to its ``seeds``
     (named and ordered as the sweep's own runs: the seeds a sweep of ``range(seeds)`` would add)."""
     target, cells = _more_seeds_file(path)
@@ -150,11 +151,12 @@ def _more_seeds(name: str, params: dict[str, str], own: list[PlannedRun], path: 
         if cell not in have:
             raise SystemExit(f"error: {_shown(path)}: {name} has no cell {cell!r} (its cells: "
                              f"{', '.join(sorted(have))})")
-    new = [s for s in range(target) if s not in {r.seed for r in own}]
+    have_seeds = {r.seed for r in own}
+    new = [s for s in range(target) if s not in have_seeds]
     if not wanted or not new:
         return []
     params = {**params, "seed": ",".join(map(str, new))}
-    return [r for r in (PlannedRun(name, o, own[0].extra) for o in expand(params)) if r.cell in wanted]
+    return [r for r in (PlannedRun(name, o, extra) for o in expand(params)) if r.cell in wanted]
 
 
 def select(runs: list[PlannedRun], where: str) -> list[PlannedRun]:
