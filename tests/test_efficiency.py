@@ -101,6 +101,25 @@ def test_a_censored_osfd_run_leaves_its_lead_unresolved(tmp_path):
     assert "[+" in row and row.endswith("| not resolved |")  # the interval alone would say supported
 
 
+
+def test_seconds_are_compared_only_on_the_seeds_every_method_ran(tmp_path):
+    # Seeds 0-3 of both methods ran together; OSFD's extra seeds 4-7 ran later on a far faster machine.
+    # Counted, they would make OSFD look faster (supported); they enter neither the seconds nor the verdict.
+    s_shape = {"task": "s_shape", "label": "maze-s_shape"}
+    for seed in range(8):
+        runs = [("osfd", 30 + seed if seed < 4 else 1.0)] + ([("ann", 33 - seed)] if seed < 4 else [])
+        for family, wall in runs:
+            d = make_run(tmp_path, f"{family}{seed}", family=family, seed=seed, ret=1.0, env=s_shape,
+                         curve=maze_curve([0, 0, 1, 1], wall=wall))
+            ev = json.loads((d / "eval.json").read_text())
+            (d / "eval.json").write_text(json.dumps({**ev, "wall_time": 3 * wall}))
+    text = comparison_markdown(find_runs(tmp_path))
+    assert row_of(text, "less wall time than dqn-ann").endswith("| not resolved |")
+    assert "| maze-s_shape r=1 | dqn-osfd | 63 ± 2 | 4/4 | 2.4 |" in text  # seeds 0-3 only: 60-66 s
+    assert "| maze-s_shape r=1 | dqn-osfd | 94 | 1.00 |" in text  # per run, seeds 0-3: 90-99 s against 90-99
+    assert "`maze-s_shape r=1` seeds 0, 1, 2, 3" in text
+
+
 def radius_runs(tmp_path, leads):
     """dqn-osfd and dqn-ann at radius r on maze-s_shape, 4 seeds each: osfd at 0.5 + lead, ann at 0.5."""
     for r, lead in leads.items():

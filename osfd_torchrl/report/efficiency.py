@@ -180,6 +180,10 @@ CENSORED = ("A run that never reaches the threshold counts at its last curve poi
             "a lower bound, marked \"(lower bound)\", and \"reached\" says how many runs got there.")
 
 
+SECONDS = ("Seconds depend on the machine's speed when a run was made, which moved between sessions: compare them "
+           "across cells only on seeds made together (comparison.md's table-1 sections do).")
+
+
 def efficiency_section(runs: list[Run]) -> list[str]:
     """The report's "Sample efficiency" section (markdown lines); says so where no run has a curve."""
     parts = ["## Sample efficiency", ""]
@@ -192,5 +196,5 @@ def efficiency_section(runs: list[Run]) -> list[str]:
         "the untrained policy at frame 0). AUC: the mean evaluation return (and success rate) over training, the "
         "trapezoidal area under the curve divided by its frame span; mean ± std over seeds. Frames and training "
         f"seconds (evaluations excluded) to the first of {HOLD} curve points in a row at the cell's threshold. "
-        + CENSORED, "",
+        + CENSORED + " " + SECONDS, "",
         "Thresholds:", "", *threshold_notes(ths), "", table, ""]

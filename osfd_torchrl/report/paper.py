@@ -29,6 +29,7 @@ from .efficiency import (
     CENSORED,
     HOLD,
     LATE,
+    SECONDS,
     Reach,
     Threshold,
     efficiency_table,
@@ -239,15 +240,36 @@ def _threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
     return ["## Frames to threshold", "",
             f"Per run, the first of {HOLD} points in a row of its evaluation curve at the cell's threshold (held, not "
             "touched once): its frames and its training "
-            "seconds (evaluations excluded); mean ± std over seeds. " + CENSORED, "",
+            "seconds (evaluations excluded); mean ± std over seeds. " + CENSORED + " " + SECONDS, "",
             "Thresholds:", "", *threshold_notes(ths), "", table, ""]
 
 
+def _same_session_runs(runs: list[Run], env: str) -> tuple[list[Run], list[int]]:
+    """The env's finished DQN runs of the seeds every DQN method there has, and those seeds. Seconds compare
+    fairly only between runs made in the same sessions: the machine's speed moved between sessions, the study
+    runs a seed of every cell of a sweep before the next seed, and a cell's extra seeds ran later."""
+    done = [r for r in runs if r.finished and r.env == env and r.method in DQN_METHODS]
+    per_method = [{r.seed for r in done if r.method == m} for m in DQN_METHODS]
+    shared = set.intersection(*[s for s in per_method if s]) if done else set()
+    return [r for r in done if r.seed in shared], sorted(shared)
+
+
+def _seed_note(seeds_of: dict[str, list[int]]) -> str:
+    return "; ".join(f"`{env}` seeds {', '.join(map(str, seeds))}" for env, seeds in seeds_of.items() if seeds)
+
+
+SAME_SEEDS = ("Seconds are compared only on the seeds every method of the env ran ({}): the machine's speed moved "
+              "between sessions (seconds for the same cell and budget differ several-fold between them), and "
+              "the study runs a seed of every cell of a sweep in the same sessions, while a cell's extra seeds "
+              "ran later.")
+
+
 def _training_time_section(runs: list[Run]) -> list[str]:
-    rows = []
+    rows, seeds_of = [], {}
     for env, hours in PAPER_HOURS.items():
-        walls = {m: [r.eval["wall_time"] for r in runs if r.finished and r.env == env and r.method == m
-                     and "wall_time" in r.eval] for m in DQN_METHODS}
+        same, seeds_of[env] = _same_session_runs(runs, env)
+        walls = {m: [r.eval["wall_time"] for r in same if r.method == m and "wall_time" in r.eval]
+                 for m in DQN_METHODS}
         ann = np.mean(walls["dqn-ann"]) if walls["dqn-ann"] else None
         for method, h in zip(DQN_METHODS, hours):
             if walls[method]:
@@ -257,7 +279,8 @@ def _training_time_section(runs: list[Run]) -> list[str]:
     if not rows:
         return []
     return ["## Training time (table 1)", "",
-            "Ours: wall seconds per run at the study's budget, two runs sharing the 2 cores; the paper: hours.",
+            "Ours: wall seconds per run at the study's budget, two runs sharing the 2 cores; the paper: hours. "
+            + SAME_SEEDS.format(_seed_note(seeds_of)),
             "", _table(["env", "method", "ours s/run", "ours / ANN", "paper h", "paper / ANN"], rows), ""]
 
 
@@ -290,11 +313,11 @@ def censored_judge(slower: list[Reach], faster: list[Reach]) -> Judged:
 
 def _time_to_threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
     """Table 1's "trains faster" as training seconds to the cell's threshold, and OSFD's lead judged."""
-    rch = reaches(runs, ths)
-    rows, claims, verdicts = [], [], []
+    rows, claims, verdicts, seeds_of = [], [], [], {}
     for env, hours in PAPER_HOURS.items():
         if ths.get(env) and ths[env].value is not None:
-            more = _wall_to_threshold(env, hours, rch)
+            same, seeds_of[env] = _same_session_runs(runs, env)
+            more = _wall_to_threshold(env, hours, reaches(same, ths))
             rows, claims, verdicts = rows + more[0], claims + more[1], verdicts + more[2]
     notes = [f"- `{env}`: {ths[env].how}" for env in PAPER_HOURS if env in ths and ths[env].value is None]
     if not rows and not notes:
@@ -303,7 +326,7 @@ def _time_to_threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> li
              "Training seconds (evaluations excluded) to the cell's threshold (see \"Frames to threshold\"), not "
              "seconds per frame: a method that learns in fewer frames counts as faster. " + CENSORED + " A censored "
              "OSFD run makes its lead look larger than it is (so it leaves a lead unresolved); a censored other run, "
-             "smaller (so it leaves a deficit unresolved).", ""]
+             "smaller (so it leaves a deficit unresolved). " + SAME_SEEDS.format(_seed_note(seeds_of)), ""]
     parts += [*notes, ""] if notes else []
     parts += [_table(["env", "method", "training s to threshold", "reached", "paper h (whole run)"], rows), ""
               ] if rows else []
