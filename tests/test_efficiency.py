@@ -101,7 +101,6 @@ def test_a_censored_osfd_run_leaves_its_lead_unresolved(tmp_path):
     assert "[+" in row and row.endswith("| not resolved |")  # the interval alone would say supported
 
 
-
 def test_seconds_are_compared_only_on_the_seeds_every_method_ran(tmp_path):
     # Seeds 0-3 of both methods ran together; OSFD's extra seeds 4-7 ran later on a far faster machine.
     # Counted, they would make OSFD look faster (supported); they enter neither the seconds nor the verdict.
