@@ -188,7 +188,7 @@ def test_an_empty_batch_gives_empty_outputs(family, opts, grad, backend):
 def test_kernel_entry_points_take_an_empty_batch():
     ext = B.kernel()
     c = torch.zeros(0, 2, 5)
-    s, v, stats = ext.lif_forward(c, c, c, None, 2, *LIFParameters(adaptive=True).kernel_args, True)
+    s, v, stats = ext.lif_forward(c, c, c, c, None, 2, *LIFParameters(adaptive=True).kernel_args, True)
     assert s.shape == v.shape == (0, 2, 5) and stats.shape == (0, 2, 4)
     for mode in (0, 1, 2):
         assert ext.synapse_forward(torch.zeros(0, 7), torch.randn(3, 7), None, mode, 1).shape == (0, 3)

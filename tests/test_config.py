@@ -181,7 +181,8 @@ def test_a_ppo_batch_is_num_envs_by_rollout_len():
 # ---------------------------------------------------------------- the spiking families' shared defaults
 
 SHARED = {"backbone": "auto", "hidden_sizes": [512, 512], "threshold": 1.0, "surrogate": "atan",
-          "detach_reset": False, "backend": "auto", "synapse_backend": "auto"}
+          "detach_reset": False, "backend": "auto", "synapse_backend": "auto",
+          "init": "default", "init_rate": 0.1}  # init, init_rate: added with the adaptive-leak issue
 MODELS = {  # the composed model nodes as they were before conf/model/_lif.yaml (every value, every family;
     # backend / synapse_backend are new since, with the defaults LIFCore had)
     "ann": {"family": "ann", "backbone": "auto", "hidden_sizes": [512, 512]},
@@ -189,7 +190,8 @@ MODELS = {  # the composed model nodes as they were before conf/model/_lif.yaml 
     "qann": {"family": "qann", **SHARED},
     "snn": {"family": "snn", **SHARED, "time_steps": 4, "tau": 0.5},
     "osfd_fixed": {"family": "osfd_fixed", **SHARED, "tau": 0.5},
-    "osfd": {"family": "osfd", **SHARED, "tau_min": 0.1, "tau_max": 0.9, "beta": 5.0, "tau_per_channel": False},
+    "osfd": {"family": "osfd", **SHARED, "psi": "synaptic", "tau_min": 0.1, "tau_max": 0.9, "beta": 5.0,
+             "cos_center": 0.5, "tau_per_channel": False},  # psi and cos_center: added with the adaptive-leak issue
 }
 
 

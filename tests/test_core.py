@@ -251,6 +251,8 @@ def test_every_model_config_builds_its_family():
         with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
             cfg = OmegaConf.to_container(compose("config", overrides=[f"model={path.stem}"]).model)
         family, backbone, hidden = cfg.pop("family"), cfg.pop("backbone"), cfg.pop("hidden_sizes")
+        for key in ("init", "init_rate"):  # applied to the built network by train.make_learner
+            cfg.pop(key, None)
         assert backbone == "auto"  # the env's choice (training.builders.resolve_backbone): mlp for vectors
         model = make_model(family, (OBS,), 2, backbone="mlp", hidden_sizes=hidden, **cfg)
         assert family == path.stem and model is not None

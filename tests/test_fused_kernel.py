@@ -17,11 +17,15 @@ pytestmark = requires_kernel
 CASES = [
     # name, feature shape, feature_dims, cfg
     ("fixed", (12,), 1, LIFParameters(tau=0.5)),
-    ("adaptive", (12,), 1, LIFParameters(adaptive=True)),
-    ("adaptive-detach", (12,), 1, LIFParameters(adaptive=True, detach_reset=True, beta=3.0)),
-    ("per-neuron", (12,), 0, LIFParameters(adaptive=True)),
-    ("conv-layer", (3, 4, 4), 3, LIFParameters(adaptive=True, threshold=0.7)),
-    ("conv-channel", (3, 4, 4), 2, LIFParameters(adaptive=True, tau_min=0.2, tau_max=0.6)),
+    ("adaptive", (12,), 1, LIFParameters(adaptive=True, psi="current_bias")),
+    ("adaptive-detach", (12,), 1, LIFParameters(adaptive=True, psi="current_bias", detach_reset=True, beta=3.0)),
+    ("per-neuron", (12,), 0, LIFParameters(adaptive=True, psi="current_bias")),
+    ("conv-layer", (3, 4, 4), 3, LIFParameters(adaptive=True, psi="current_bias", threshold=0.7)),
+    ("conv-channel", (3, 4, 4), 2, LIFParameters(adaptive=True, psi="current_bias", tau_min=0.2, tau_max=0.6)),
+    ("centred", (12,), 1, LIFParameters(adaptive=True, psi="current_bias", cos_center=0.6, beta=9.0)),
+    # the other readings: tau from a detached feature (here the current itself), no gradient through it
+    ("detached-feature", (12,), 1, LIFParameters(adaptive=True, psi="synaptic", cos_center=-0.3)),
+    ("detached-conv", (3, 4, 4), 2, LIFParameters(adaptive=True, psi="input", beta=20.0, cos_center=0.9)),
 ]
 
 
@@ -63,11 +67,14 @@ def test_forward_and_backward_match_the_reference(name, shape, fdims, cfg, sur, 
             t.grad = None
         s, v_next = _run(fused, c, v, psi, keep, cfg, sur, fdims, monkeypatch)
         ((s * grads_s).sum() + (v_next * grads_v).sum()).backward()
-        results.append((s.detach(), v_next.detach(), [t.grad.clone() for t in leaves]))
+        results.append((s.detach(), v_next.detach(), [None if t.grad is None else t.grad.clone() for t in leaves]))
     (s_f, v_f, g_f), (s_r, v_r, g_r) = results
     torch.testing.assert_close(s_f, s_r)
     torch.testing.assert_close(v_f, v_r, atol=1e-5, rtol=1e-5)
     for a, b in zip(g_f, g_r):
+        if a is None or b is None:  # the previous feature of a detached reading: no gradient on either path
+            assert a is None and b is None and not cfg.psi_has_grad
+            continue
         torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
 
 
@@ -104,7 +111,9 @@ def test_vmap_and_custom_surrogates_use_the_reference(monkeypatch):
 
 
 STACK_FAMILIES = [("qann", {}), ("snn", {"time_steps": 3}), ("osfd_fixed", {"tau": 0.7}), ("osfd", {}),
-                  ("osfd", {"tau_per_channel": True}), ("osfd", {"beta": 2.0, "threshold": 0.6})]
+                  ("osfd", {"tau_per_channel": True}), ("osfd", {"beta": 2.0, "threshold": 0.6}),
+                  ("osfd", {"psi": "current_bias"}), ("osfd", {"psi": "input", "cos_center": 0.5}),
+                  ("osfd", {"psi": "current_bias", "tau_per_channel": True, "cos_center": -0.2})]
 
 
 def _lively_core(family, opts, seed, hidden=(24, 16)):
@@ -131,7 +140,11 @@ def _stack_case(family, opts, batch=6):
     return core, td
 
 
-STACK_IDS = [f"{f}-{'-'.join(o) or 'default'}" for f, o in STACK_FAMILIES]
+def _ids(cases) -> list[str]:
+    return [f"{f}-{'-'.join(f'{k}={v}' for k, v in o.items()) or 'default'}" for f, o in cases]
+
+
+STACK_IDS = _ids(STACK_FAMILIES)
 
 
 @pytest.mark.parametrize("family, opts", STACK_FAMILIES, ids=STACK_IDS)
@@ -331,11 +344,13 @@ def _assert_one_node_equals_layer_by_layer(core, td, recurrent: bool, monkeypatc
 
 
 TRAIN_FAMILIES = [("qann", {}), ("osfd_fixed", {"tau": 0.7}), ("osfd", {}), ("osfd", {"tau_per_channel": True}),
-                  ("osfd", {"beta": 2.0, "threshold": 0.6, "surrogate": "sigmoid"}), ("osfd", {"detach_reset": True})]
+                  ("osfd", {"beta": 2.0, "threshold": 0.6, "surrogate": "sigmoid"}), ("osfd", {"detach_reset": True}),
+                  ("osfd", {"psi": "current_bias"}), ("osfd", {"psi": "current_bias", "cos_center": 0.4}),
+                  ("osfd", {"psi": "input", "beta": 20.0, "cos_center": 0.9})]
 
 
 @pytest.mark.parametrize("family, opts", TRAIN_FAMILIES,
-                         ids=[f"{f}-{'-'.join(o) or 'default'}" for f, o in TRAIN_FAMILIES])
+                         ids=_ids(TRAIN_FAMILIES))
 @pytest.mark.parametrize("layout", ["step", "sequence-T1", "sequence-T3"])
 def test_training_step_in_one_node_equals_the_layer_by_layer_autograd(family, opts, layout, monkeypatch):
     """With autograd the core's step is one node (C++ forward and backward); outputs, next states and
@@ -443,6 +458,8 @@ def test_a_grid_observation_flattened_by_the_first_synapse_takes_the_one_call_pa
 # ------------------------------------------------------------------ conv synapses (grid / image backbones)
 CONV_CASES = [("grid", (6, 3, 3), "qann", {}), ("grid", (6, 3, 3), "osfd_fixed", {"tau": 0.7}),
               ("grid", (6, 3, 3), "osfd", {}), ("grid", (6, 3, 3), "osfd", {"tau_per_channel": True}),
+              ("grid", (6, 3, 3), "osfd", {"psi": "current_bias"}), ("grid", (6, 3, 3), "osfd", {"psi": "input"}),
+              ("grid", (6, 3, 3), "osfd", {"psi": "current_bias", "tau_per_channel": True}),
               ("grid", (6, 3, 3), "snn", {"time_steps": 3}), ("image", (2, 36, 36), "osfd", {})]
 
 
@@ -465,7 +482,8 @@ def _conv_case(backbone, shape, family, opts, batch):
 
 
 @pytest.mark.parametrize("backbone, shape, family, opts", CONV_CASES,
-                         ids=[f"{b}-{f}-{'-'.join(o) or 'default'}" for b, _, f, o in CONV_CASES])
+                         ids=[f"{b}-{f}-{'-'.join(f'{k}={v}' for k, v in o.items()) or 'default'}"
+                              for b, _, f, o in CONV_CASES])
 def test_conv_cores_act_in_one_call_equal_to_the_layer_by_layer_step(backbone, shape, family, opts, monkeypatch):
     """The paper's grid net (Conv 3x3/32 pad 1 -> Conv 2x2/64 -> FC) and the strided image net act in one
     C++ call: outputs and next states bit-equal to nn.Conv2d + one kernel call per layer."""
@@ -486,7 +504,8 @@ def test_conv_cores_act_in_one_call_equal_to_the_layer_by_layer_step(backbone, s
 
 
 @pytest.mark.parametrize("backbone, shape, family, opts", [c for c in CONV_CASES if c[2] != "snn"],
-                         ids=[f"{b}-{f}-{'-'.join(o) or 'default'}" for b, _, f, o in CONV_CASES if f != "snn"])
+                         ids=[f"{b}-{f}-{'-'.join(f'{k}={v}' for k, v in o.items()) or 'default'}"
+                              for b, _, f, o in CONV_CASES if f != "snn"])
 @pytest.mark.parametrize("layout", ["step", "sequence-T1", "sequence-T3"])
 def test_conv_cores_train_in_one_node_equal_to_the_layer_by_layer_autograd(backbone, shape, family, opts, layout,
                                                                           monkeypatch):

@@ -8,3 +8,5 @@ surrogate: atan               # atan | sigmoid: the spike's surrogate gradient
 detach_reset: false           # true: no gradient through the soft reset
 backend: auto                 # auto (fused C++ kernel where it can run) | reference (PyTorch) | fused (docs/design.md §6)
 synapse_backend: auto         # auto (cost model per call) | dense | event: the spiking synapses of a fused acting step
+init: default                 # default (PyTorch's) | firing: each synapse scaled on 256 random-policy observations so init_rate of its layer fires
+init_rate: 0.1                # init=firing: the fraction of each layer's neurons that fire on a fresh step

@@ -42,7 +42,7 @@ FAMILY_OPTIONS: dict[str, set[str]] = {
     "qann": _LIF_OPTIONS,
     "snn": _LIF_OPTIONS | {"time_steps", "tau"},
     "osfd_fixed": _LIF_OPTIONS | {"tau"},
-    "osfd": _LIF_OPTIONS | {"tau_min", "tau_max", "beta", "tau_per_channel"},
+    "osfd": _LIF_OPTIONS | {"tau_min", "tau_max", "beta", "cos_center", "psi", "tau_per_channel"},
     "drqn": set(),
 }
 

@@ -129,9 +129,17 @@ class LIFCore(TensorDictModuleBase):
         self.in_key, self.out_key, self.state_prefix = in_key, out_key, state_prefix
 
         self.layer_shapes = self._infer_layer_shapes()
-        # trailing dims one cosine spans: the whole layer, or each channel / neuron
-        self._feature_dims = [len(s) - (1 if self.tau_per_channel else 0) for s in self.layer_shapes]
-        self._groups = [s.numel() // s[len(s) - d:].numel() for s, d in zip(self.layer_shapes, self._feature_dims)]
+        in_shapes = [self.input_shape, *self.layer_shapes[:-1]]
+        psi_reading = params.psi if params.adaptive else None
+        if psi_reading == "input" and self.tau_per_channel:
+            raise ValueError("psi='input' compares each layer's whole input, which has other channels than the "
+                             "layer: it takes one tau per sample and layer (tau_per_channel=False)")
+        # psi's shape per layer: the layer's (its current, with or without bias) or its input's
+        self.feature_shapes = in_shapes if psi_reading == "input" else list(self.layer_shapes)
+        self._biases = _synapse_biases(self.synapses) if psi_reading == "synaptic" else ()
+        # trailing dims one cosine spans: the whole feature, or each channel / neuron
+        self._feature_dims = [len(s) - (1 if self.tau_per_channel else 0) for s in self.feature_shapes]
+        self._groups = [s.numel() // s[len(s) - d:].numel() for s, d in zip(self.feature_shapes, self._feature_dims)]
         self._kind = _backend.surrogate_kind(self.surrogate)
         self._may_fuse = backend != "reference" and self._kind is not None
         self._param_dtype = next(self.parameters()).dtype
@@ -140,7 +148,6 @@ class LIFCore(TensorDictModuleBase):
         object.__setattr__(self, "_synapse_tuple", tuple(self.synapses))
         # Linear / Conv2d synapses (a Linear may flatten its input first) and a Linear read-out: a step
         # can run as one C++ call on the modules themselves
-        in_shapes = [self.input_shape, *self.layer_shapes[:-1]]
         kernel_synapses = [_kernel_synapse(m, len(shape)) for m, shape in zip(self.synapses, in_shapes)]
         self._one_call = all(m is not None for m in kernel_synapses) and (
             readout is None or (type(readout) is nn.Linear and len(self.layer_shapes[-1]) == 1))
@@ -157,7 +164,7 @@ class LIFCore(TensorDictModuleBase):
         self.feature_keys = [f"{state_prefix}_psi{i}" for i in range(n)] if self.carry and self.adaptive else []
         self.state_keys = self.membrane_keys + self.feature_keys
         self._state_shapes = {k: s for k, s in zip(self.membrane_keys, self.layer_shapes)}
-        self._state_shapes.update(zip(self.feature_keys, self.layer_shapes))
+        self._state_shapes.update(zip(self.feature_keys, self.feature_shapes))
         self._full_state_shapes: dict[torch.Size, list[torch.Size]] = {}
         self.in_keys = [in_key, *self.state_keys] + ([IS_INIT] if self.state_keys else [])
         self.out_keys = [out_key, *[("next", k) for k in self.state_keys]]
@@ -174,6 +181,8 @@ class LIFCore(TensorDictModuleBase):
     tau_min = _ReadOnlyParam()
     tau_max = _ReadOnlyParam()
     beta = _ReadOnlyParam()
+    cos_center = _ReadOnlyParam()
+    psi = _ReadOnlyParam()
     detach_reset = _ReadOnlyParam()
 
     # ------------------------------------------------------------------ construction helpers
@@ -239,20 +248,34 @@ class LIFCore(TensorDictModuleBase):
             for i, syn in enumerate(synapses):
                 c = c_in if i == 0 else syn(h)
                 p = psi[i] if adaptive else None
+                f = self.leak_feature(i, c, x if i == 0 else h) if adaptive else None
                 if fused:
                     h, v_next = fused_layer_step(c, v[i], p, init, self._groups[i], params, self._kind,
-                                                 self.surrogate.alpha)
+                                                 self.surrogate.alpha, None if f is c else f)
                 else:
                     h, v_next = reference_layer_step(c, v[i], p, init, params, self.surrogate,
-                                                     self._feature_dims[i])
+                                                     self._feature_dims[i], None if f is c else f)
                 new_v.append(v_next)
-                new_psi.append(c)
+                new_psi.append(c if f is None else f)
             v, psi, init = new_v, new_psi, None
             acc = h if acc is None else acc + h
         if self.time_steps > 1:
             acc = acc / self.time_steps
         out = acc if self.readout is None else self.readout(acc)
         return out, v, psi
+
+    def leak_feature(self, layer: int, current: torch.Tensor, layer_input: torch.Tensor) -> torch.Tensor:
+        """psi of ``layer`` (``params.psi``) from its current ``[N, *F]`` and its input ``[N, *in]``: the
+        current itself (legacy), the current less the synapse's bias, or the input, detached."""
+        reading = self._params.psi
+        if reading == "current_bias":
+            return current
+        if reading == "input":
+            return layer_input.detach()
+        b = self._biases[layer].get()
+        if b is None:
+            return current.detach()
+        return (current - b.reshape(b.shape[0], *([1] * (current.dim() - 2)))).detach()
 
     def _synapse_mode(self) -> int:
         """The kernel's synapse mode for this call (``auto`` follows ``OSFD_EVENT`` / ``set_event_synapses``)."""
@@ -444,6 +467,29 @@ def _kernel_synapse(m: nn.Module, in_dims: int) -> nn.Module | None:
         if type(f) is nn.Flatten and f.start_dim == 1 and f.end_dim == -1:
             return m[1]
     return None
+
+
+class _BiasOf:
+    """The bias of a synapse read at call time (a functional call swaps the parameter objects)."""
+
+    def __init__(self, module: nn.Module) -> None:
+        self.module = module
+
+    def get(self) -> torch.Tensor | None:
+        return self.module.bias
+
+
+def _synapse_biases(synapses: Sequence[nn.Module]) -> tuple:
+    """Per synapse, the module holding its bias (``psi='synaptic'`` subtracts it); refused where a synapse
+    has no ``bias`` attribute to read (a custom module: wrap it or pick another reading)."""
+    out = []
+    for i, m in enumerate(synapses):
+        inner = m[-1] if type(m) is nn.Sequential and len(m) > 0 else m
+        if not hasattr(inner, "bias"):
+            raise ValueError(f"psi='synaptic' subtracts each synapse's bias, but synapse {i} "
+                             f"({type(m).__name__}) has no .bias attribute; use psi='input' or 'current_bias'")
+        out.append(_BiasOf(inner))
+    return tuple(out)
 
 
 def _bcast(m: torch.Tensor, like: torch.Tensor) -> torch.Tensor:

@@ -15,6 +15,9 @@ from ..training.metrics import read_table
 # the adaptive leak's defaults (LIFParameters, = conf/model/osfd.yaml: tested): an osfd run with other
 # values is labelled with them
 _LEAK_DEFAULTS = {k: getattr(LIFParameters, k) for k in ("tau_min", "tau_max", "beta")}
+# keys added with the adaptive-leak issue: labelled where a run's config has them and they differ from
+# the default; a run written before them (editions 1-2: psi=current_bias) keeps its label
+_LEAK_CHOICES = {k: getattr(LIFParameters, k) for k in ("psi", "cos_center")}
 
 
 class ReportError(ValueError):
@@ -47,6 +50,8 @@ class Run:
         elif model["family"] == "osfd":  # a leak other than the default is another method (sensitivity)
             changed = [f"{k}={float(model[k]):g}" for k in _LEAK_DEFAULTS
                        if model.get(k) is not None and float(model[k]) != _LEAK_DEFAULTS[k]]
+            changed += [f"{k}={model[k]:g}" if isinstance(model[k], float) else f"{k}={model[k]}"
+                        for k in _LEAK_CHOICES if model.get(k) is not None and model[k] != _LEAK_CHOICES[k]]
             if model.get("tau_per_channel"):
                 changed.append("tau_per_channel")
             if changed:

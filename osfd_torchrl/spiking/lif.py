@@ -4,11 +4,14 @@
     s_t = H(u_t - theta)               strict: fires only when u_t > theta
     v_t = u_t - theta * s_t            soft reset (subtract the threshold)
 
-    tau_t = tau_min + (tau_max - tau_min) * sigmoid(beta * cos(psi_t, psi_{t-1}))   (paper eq. 15)
+    tau_t = tau_min + (tau_max - tau_min) * sigmoid(beta * (cos(psi_t, psi_{t-1}) - c0))   (paper eq. 15, c0 = 0)
+
+The paper leaves psi_SNN open; ``PSI_READINGS`` are the readings a core can take (docs/design.md §1).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -18,6 +21,16 @@ from .surrogate import ATan, SpikeFn, heaviside
 
 _DEFAULT_SURROGATE = ATan()
 _COS_EPS = 1e-12
+
+# What psi_SNN(s_t) of eq. 15 is, per layer (the kernel's code is the index):
+#   "current_bias": the synaptic current W s + b, bias included (the first and second editions' reading:
+#                   the bias is the same at every step and pulls cos toward 1, so tau barely moves);
+#   "synaptic":     the current without its bias, W s (what the layer receives from the layer below);
+#   "input":        the layer's input spikes s_{l-1} (the observation for the first layer).
+# Only "current_bias" passes a gradient through tau (as the earlier editions did); the other readings
+# treat the cosine as a gate computed from a detached feature.
+PSI_READINGS = ("current_bias", "synaptic", "input")
+LEGACY_PSI = "current_bias"  # what a run whose config predates model.psi used
 
 
 @dataclass(frozen=True)
@@ -29,6 +42,9 @@ class LIFParameters:
         tau: fixed leak factor in [0, 1] (ignored when ``adaptive``).
         adaptive: leak from the similarity of consecutive features (eq. 15) instead of ``tau``.
         tau_min / tau_max / beta: the adaptive leak's range and slope (0 <= tau_min <= tau_max <= 1).
+        cos_center: ``c0``, the cosine at which tau sits mid-range (eq. 15 as printed has 0; 0.5 puts
+            tau's range over the cosines consecutive observations have: docs/design.md §1).
+        psi: which feature the cosine compares, one of ``PSI_READINGS``.
         detach_reset: the soft-reset term passes no gradient.
     """
 
@@ -38,10 +54,12 @@ class LIFParameters:
     tau_min: float = 0.1
     tau_max: float = 0.9
     beta: float = 5.0
+    cos_center: float = 0.5
+    psi: str = "synaptic"
     detach_reset: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("threshold", "tau", "tau_min", "tau_max", "beta"):
+        for name in ("threshold", "tau", "tau_min", "tau_max", "beta", "cos_center"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise TypeError(f"LIFParameters.{name} must be a number, got {value!r}")
@@ -53,11 +71,26 @@ class LIFParameters:
         if not 0.0 <= self.tau <= 1.0:
             raise ValueError(f"tau must lie in [0, 1], got {self.tau}")
         check_tau_range(self.tau_min, self.tau_max)
+        if not -1.0 <= self.cos_center <= 1.0:
+            raise ValueError(f"cos_center must lie in [-1, 1] (a cosine), got {self.cos_center}")
+        if self.psi not in PSI_READINGS:
+            raise ValueError(f"psi must be one of {PSI_READINGS}, got {self.psi!r}")
+
+    @property
+    def psi_has_grad(self) -> bool:
+        """Whether tau passes a gradient to its feature (the legacy reading only)."""
+        return self.psi == LEGACY_PSI
+
+    @property
+    def fresh_tau(self) -> float:
+        """tau where the previous feature counts as zero (cos = 0): an episode's first step."""
+        return self.tau_min + (self.tau_max - self.tau_min) / (1.0 + math.exp(self.beta * self.cos_center))
 
     @cached_property
     def kernel_args(self) -> tuple:
         """The constants in the order every fused-kernel entry point takes them."""
-        return (self.tau, self.adaptive, self.tau_min, self.tau_max, self.beta, self.threshold, self.detach_reset)
+        return (self.tau, self.adaptive, self.tau_min, self.tau_max, self.beta, self.threshold, self.detach_reset,
+                self.cos_center, PSI_READINGS.index(self.psi))
 
 
 def lif_step(
@@ -121,13 +154,14 @@ def adaptive_tau(
     tau_max: float = 0.9,
     beta: float = 5.0,
     feature_dims: int = 1,
+    cos_center: float = 0.0,
 ) -> torch.Tensor:
-    """Leak factor from the similarity of consecutive features (paper eq. 15).
+    """Leak factor from the similarity of consecutive features (paper eq. 15, centred at ``cos_center``).
 
     Args:
-        psi: the layer's feature at this step (we use its synaptic current), ``[*B, *F]``.
+        psi: the layer's feature at this step (one of ``PSI_READINGS``), ``[*B, *F]``.
         psi_prev: the same feature one step earlier; zeros at episode start, where cos is 0 and
-            tau is ``(tau_min + tau_max) / 2``.
+            tau is ``LIFParameters.fresh_tau`` (``(tau_min + tau_max) / 2`` for ``cos_center = 0``).
         feature_dims: how many trailing dims one cosine spans (1 for a linear layer's ``[*B, H]``,
             3 for a conv map ``[*B, C, H, W]``, 2 for one tau per channel).
 
@@ -135,6 +169,8 @@ def adaptive_tau(
         tau with the feature dims kept as size 1, e.g. ``[*B, 1]``; broadcasts against ``psi``.
     """
     cos = safe_cosine(psi, psi_prev, feature_dims)
+    if cos_center:
+        cos = cos - cos_center
     return tau_min + (tau_max - tau_min) * torch.sigmoid(beta * cos)
 
 

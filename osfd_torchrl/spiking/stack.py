@@ -50,12 +50,12 @@ def fused_stack_step(x, synapses, readout, v, psi, init, groups, geometry, time_
     spikes run with ``synapse_mode`` (``backend.SYNAPSE_MODE``: event-driven where
     the cost model says it is cheaper, equal to the dense matmul up to float rounding).
     ``v`` / ``psi``: one entry per layer, None where fresh (``psi`` is ignored for a fixed leak).
-    Returns ``(output, v_next per layer, current per layer)``.
+    Returns ``(output, v_next per layer, feature per layer)`` (the feature: the next psi, ``params.psi``).
     """
     w, b, rw, rb = _linear_params(synapses, readout)
-    out, v_next, current, _, _ = _backend._EXT.stack_forward(x, w, b, rw, rb, v, psi, init, groups, geometry,
-                                                              time_steps, *params.kernel_args, synapse_mode, False)
-    return out, v_next, current
+    out, v_next, _, feature, _, _ = _backend._EXT.stack_forward(x, w, b, rw, rb, v, psi, init, groups, geometry,
+                                                                 time_steps, *params.kernel_args, synapse_mode, False)
+    return out, v_next, feature
 
 
 def _pack(x, w, b, rw, rb, v, psi, init) -> tuple:
@@ -75,14 +75,15 @@ def _unpack(n: int, flat: tuple) -> tuple:
 class _FusedStackStep(torch.autograd.Function):
     """A whole core's step (time_steps = 1) as one autograd node: forward and backward in C++.
 
-    Inputs after ``meta``: ``_pack``'s order (None where absent). Outputs: out, v_next[L], current[L].
+    Inputs after ``meta``: ``_pack``'s order (None where absent). Outputs: out, v_next[L], feature[L] (the
+    next psi: the current itself for the legacy reading, differentiable; another reading's, constant).
     """
 
     @staticmethod
     def forward(ctx, meta, *flat):
         n, groups, geometry, params, kind, alpha = meta
         x, w, b, rw, rb, v, psi, init = _unpack(n, flat)
-        out, v_next, cur, spikes, stats = _backend._EXT.stack_forward(
+        out, v_next, cur, feature, spikes, stats = _backend._EXT.stack_forward(
             x, w, b, rw, rb, v, psi, init, groups, geometry, 1, *params.kernel_args, _backend.SYNAPSE_MODE["dense"],
             True)
         ctx.meta, ctx.has_rb = meta, rb is not None
@@ -90,7 +91,10 @@ class _FusedStackStep(torch.autograd.Function):
         ctx.present = [t is not None for t in optional]
         ctx.save_for_backward(x, *w, *[torch.empty(0) if t is None else t for t in optional], *cur, *spikes, *stats)
         ctx.set_materialize_grads(False)
-        return (out, *v_next, *cur)
+        if not params.psi_has_grad:
+            feature = [f.clone() if f.data_ptr() == x.data_ptr() else f for f in feature]  # an output is not an input
+            ctx.mark_non_differentiable(*feature)
+        return (out, *v_next, *feature)
 
     @staticmethod
     def backward(ctx, grad_out, *grads):
@@ -117,7 +121,7 @@ def fused_stack_train_step(x, synapses, readout, v, psi, init, groups, geometry,
     Same math as ``LIFCore`` composing ``fused_layer_step`` and the synapse modules (every synapse
     runs ``at::linear`` / ``at::conv2d``), without the per-layer Python and autograd nodes.
     ``v`` / ``psi``: one entry per layer, None where fresh (``psi`` ignored for a fixed leak).
-    Returns ``(output, v_next per layer, current per layer)``.
+    Returns ``(output, v_next per layer, feature per layer)``.
     """
     n = len(synapses)
     w, b, rw, rb = _linear_params(synapses, readout)

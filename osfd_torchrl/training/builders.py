@@ -12,6 +12,8 @@ from ..envs import make_env
 from ..errors import ConfigError
 from ..models import FAMILIES, make_model
 
+INIT_KEYS = ("init", "init_rate")  # the spiking families' initialisation (models/firing_init.py)
+
 MODEL_KEYS = ("family", "backbone", "hidden_sizes")
 
 
@@ -72,4 +74,6 @@ def build_model(model_cfg: DictConfig, obs_shape, num_outputs: int, **keys):
     if family not in FAMILIES:
         raise ConfigError(f"unknown model family {family!r}; valid: {', '.join(FAMILIES)}")
     backbone, hidden = cfg.pop("backbone"), cfg.pop("hidden_sizes")
+    for key in INIT_KEYS:  # applied to the built network with observations (train.make_learner), not a family option
+        cfg.pop(key, None)
     return make_model(family, obs_shape, num_outputs, backbone=backbone, hidden_sizes=hidden, **cfg, **keys)

@@ -35,6 +35,7 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from ..errors import ConfigError
 from .checkpoint import CHECKPOINT, FORMAT, CheckpointRefused, load_tensors
 from .evaluate import EVAL_SEED_OFFSET
+from .legacy import upgrade_run_config
 
 CONFIG = "config.yaml"
 _LABELS = {"maze": ("maze-{}", "task"), "pacman": ("pacman-{}", "layout"), "dmlab": ("dmlab-{}", "level"),
@@ -93,6 +94,7 @@ def read_config(run_dir: Path) -> DictConfig:
         raise ConfigError(f"{path}: not readable YAML ({str(err).strip().splitlines()[0]})") from None
     if not isinstance(cfg, DictConfig) or not {"algo", "model", "env", "seed"} <= set(cfg):
         raise ConfigError(f"{path}: not an osfd_torchrl run config (needs algo, model, env and seed)")
+    upgrade_run_config(cfg)
     try:
         validate_config(cfg, device_here=False)  # a run trained on cuda is read on a CPU-only machine too
     except ConfigError as err:

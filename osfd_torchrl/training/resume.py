@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..errors import ConfigError
 from .builders import resolve_backbone
+from .legacy import upgrade_run_config
 
 MAY_CHANGE = ("total_frames", "logger.progress", "device")
 _ABSENT = object()
@@ -35,7 +36,7 @@ def saved_config(run_dir: Path) -> DictConfig:
         raise ConfigError(f"resume: {path}: {str(err).strip().splitlines()[0]}") from None
     if not isinstance(saved, DictConfig) or not {"algo", "model", "env", "total_frames"} <= set(saved):
         raise ConfigError(f"resume: {path} is not a training config")
-    return saved
+    return upgrade_run_config(saved)
 
 
 def saved_choices(run_dir: Path) -> dict[str, str] | None:

@@ -192,12 +192,16 @@ def _model(r: _Reader) -> str:
     from ..models import FAMILIES
     from ..models.backbones import BACKBONES
     from ..models.factory import FAMILY_OPTIONS
+    from ..models.firing_init import INIT_CHOICES
     from ..spiking.backend import BACKENDS, SYNAPSE_BACKENDS
+    from ..spiking.lif import PSI_READINGS
     from ..spiking.surrogate import SURROGATES
+    from .builders import INIT_KEYS
 
     family = r.choice("model.family", FAMILIES)
     model = r.get("model")
-    allowed = {"family", "backbone", "hidden_sizes", *FAMILY_OPTIONS[family]}
+    spiking = family not in ("ann", "drqn")
+    allowed = {"family", "backbone", "hidden_sizes", *FAMILY_OPTIONS[family], *(INIT_KEYS if spiking else ())}
     for key in model:
         if key not in allowed:
             options = ", ".join(sorted(FAMILY_OPTIONS[family])) or "none beyond backbone and hidden_sizes"
@@ -216,6 +220,8 @@ def _model(r: _Reader) -> str:
         "tau_min": lambda k: r.number(k, 0.0, 1.0),
         "tau_max": lambda k: r.number(k, 0.0, 1.0),
         "beta": lambda k: r.number(k),
+        "cos_center": lambda k: r.number(k, -1.0, 1.0),
+        "psi": lambda k: r.choice(k, PSI_READINGS),
         "tau_per_channel": r.flag,
         "time_steps": lambda k: r.integer(k, 1),
         "backend": lambda k: r.choice(k, BACKENDS),
@@ -223,8 +229,16 @@ def _model(r: _Reader) -> str:
     }
     for key in sorted(FAMILY_OPTIONS[family] & set(model)):
         checks[key](f"model.{key}")
+    if spiking:
+        if "init" in model:
+            r.choice("model.init", INIT_CHOICES)
+        if "init_rate" in model:
+            r.number("model.init_rate", 0.0, 1.0, lo_open=True, hi_open=True)
     if {"tau_min", "tau_max"} <= set(model) and model.tau_min > model.tau_max:
         r.fail("model.tau_min", model.tau_min, f"at most model.tau_max ({show(model.tau_max)})")
+    if model.get("psi") == "input" and model.get("tau_per_channel"):
+        r.fail("model.tau_per_channel", True, "false with model.psi=input (one tau per sample and layer: a layer's "
+                                              "input has other channels than the layer)")
     return family
 
 

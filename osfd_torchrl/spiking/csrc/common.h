@@ -2,7 +2,8 @@
 // stack.cpp, bindings.cpp). The math is that of osfd_torchrl/spiking/lif.py, the reference.
 //
 // The neuron's constants reach every entry point as one argument list, in the order of
-// LIFParameters.kernel_args: tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset.
+// LIFParameters.kernel_args: tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset, cos_center,
+// psi_kind (the index in PSI_READINGS: 0 the current itself, 1 the current without bias, 2 the layer's input).
 #pragma once
 #include <torch/extension.h>
 
@@ -40,33 +41,38 @@ inline int64_t group_size(const at::Tensor& c, int64_t G) {
 
 // The neuron's constants (LIFParameters), as the kernels use them.
 struct Leak {
-  float tau_fixed, tmin, trange, beta, th;
+  float tau_fixed, tmin, trange, beta, th, c0;
   bool adaptive, detach_reset;
+  int64_t psi_kind;
 };
 inline Leak make_leak(double tau, bool adaptive, double tau_min, double tau_max, double beta, double threshold,
-                      bool detach_reset) {
-  return Leak{(float)tau, (float)tau_min, (float)(tau_max - tau_min), (float)beta, (float)threshold, adaptive,
-              detach_reset};
+                      bool detach_reset, double cos_center, int64_t psi_kind) {
+  return Leak{(float)tau, (float)tau_min, (float)(tau_max - tau_min), (float)beta, (float)threshold,
+              (float)cos_center, adaptive, detach_reset, psi_kind};
 }
 
-// layer_step.cpp: one layer step on raw [N, G, M] buffers; stats (tau, cos, |c|^2, |psi|^2 per group)
+// layer_step.cpp: one layer step on raw [N, G, M] buffers; the cosine compares the feature fp ([N, G, Mf];
+// null: the current itself) with the previous one pp; stats (tau, cos, |feature|^2, |psi|^2 per group)
 // only where the backward needs them (st may be null).
-void layer_forward(const float* cp, const float* vp, const float* pp, const bool* ip, int64_t N, int64_t G,
-                   int64_t M, const Leak& L, float* sp, float* vnp, float* st);
+void layer_forward(const float* cp, const float* vp, const float* pp, const float* fp, int64_t Mf, const bool* ip,
+                   int64_t N, int64_t G, int64_t M, const Leak& L, float* sp, float* vnp, float* st);
 
-// layer_step.cpp: {spikes, v_next, stats[N, G, 4]} (stats undefined unless need_stats).
+// layer_step.cpp: {spikes, v_next, stats[N, G, 4]} (stats undefined unless need_stats); feature undefined:
+// the current is the feature.
 std::tuple<at::Tensor, at::Tensor, at::Tensor> lif_forward(const at::Tensor& c, const OptTensor& v,
-                                                           const OptTensor& psi, const OptTensor& init,
-                                                           int64_t groups, double tau, bool adaptive,
-                                                           double tau_min, double tau_max, double beta,
-                                                           double threshold, bool detach_reset, bool need_stats);
+                                                           const OptTensor& psi, const OptTensor& feature,
+                                                           const OptTensor& init, int64_t groups, double tau,
+                                                           bool adaptive, double tau_min, double tau_max, double beta,
+                                                           double threshold, bool detach_reset, double cos_center,
+                                                           int64_t psi_kind, bool need_stats);
 
-// layer_step.cpp: {d_current, d_v, d_psi} (undefined where not needed).
+// layer_step.cpp: {d_current, d_v, d_psi} (undefined where not needed; tau passes a gradient to the
+// feature for psi_kind 0 only).
 std::tuple<at::Tensor, at::Tensor, at::Tensor> lif_backward(
     const OptTensor& grad_s, const OptTensor& grad_v, const at::Tensor& c, const OptTensor& v, const OptTensor& psi,
     const OptTensor& init, const at::Tensor& stats, int64_t groups, double tau, bool adaptive, double tau_min,
-    double tau_max, double beta, double threshold, bool detach_reset, int64_t surrogate, double alpha, bool need_dv,
-    bool need_dpsi);
+    double tau_max, double beta, double threshold, bool detach_reset, double cos_center, int64_t psi_kind,
+    int64_t surrogate, double alpha, bool need_dv, bool need_dpsi);
 
 // synapse.cpp: y = linear(x, w, b) for x [N, K]; mode 0 auto (cost model), 1 event-driven, 2 at::linear.
 // binary: 1 where every nonzero of x is known to be 1 (spikes), 0 where not, -1: look.

@@ -90,21 +90,22 @@ inline float backward_group(const float* __restrict c, const float* __restrict v
 
 }  // namespace
 
-void layer_forward(const float* cp, const float* vp, const float* pp, const bool* ip, int64_t N, int64_t G,
-                   int64_t M, const Leak& L, float* sp, float* vnp, float* st) {
+void layer_forward(const float* cp, const float* vp, const float* pp, const float* fp, int64_t Mf, const bool* ip,
+                   int64_t N, int64_t G, int64_t M, const Leak& L, float* sp, float* vnp, float* st) {
+  if (!fp) { fp = cp; Mf = M; }  // the legacy reading: the feature is the current itself
   for (int64_t n = 0; n < N; ++n) {
     const float k = (ip && ip[n]) ? 0.f : 1.f;
     for (int64_t g = 0; g < G; ++g) {
-      const int64_t off = (n * G + g) * M;
+      const int64_t off = (n * G + g) * M, foff = (n * G + g) * Mf;
       const float* cb = cp + off;
       float tau = L.tau_fixed, cosv = 0.f, cc = 0.f, ppn = 0.f;
       if (L.adaptive) {
         if (pp) {
           float dot = 0.f;
-          sums3(cb, pp + off, M, dot, cc, ppn);
+          sums3(fp + foff, pp + foff, Mf, dot, cc, ppn);
           cosv = dot / std::sqrt(std::max(cc * ppn, kCosEps));
         }
-        tau = L.tmin + L.trange / (1.f + std::exp(-L.beta * cosv * k));
+        tau = L.tmin + L.trange / (1.f + std::exp(-L.beta * (cosv * k - L.c0)));
       }
       if (st) {
         float* stg = st + (n * G + g) * 4;
@@ -116,17 +117,19 @@ void layer_forward(const float* cp, const float* vp, const float* pp, const bool
 }
 
 std::tuple<at::Tensor, at::Tensor, at::Tensor> lif_forward(const at::Tensor& c_in, const OptTensor& v_in,
-                                                           const OptTensor& psi_in, const OptTensor& init_in,
-                                                           int64_t groups, double tau, bool adaptive,
-                                                           double tau_min, double tau_max, double beta,
-                                                           double threshold, bool detach_reset, bool need_stats) {
+                                                           const OptTensor& psi_in, const OptTensor& feature_in,
+                                                           const OptTensor& init_in, int64_t groups, double tau,
+                                                           bool adaptive, double tau_min, double tau_max, double beta,
+                                                           double threshold, bool detach_reset, double cos_center,
+                                                           int64_t psi_kind, bool need_stats) {
   const at::Tensor c = c_in.contiguous(), v = opt_contig(v_in), psi = opt_contig(psi_in), init = opt_contig(init_in);
-  const int64_t N = c.size(0), G = groups, M = group_size(c, G);
+  const at::Tensor f = opt_contig(feature_in);
+  const int64_t N = c.size(0), G = groups, M = group_size(c, G), Mf = f.defined() ? group_size(f, G) : M;
   auto s = at::empty_like(c), vn = at::empty_like(c);
   auto stats = need_stats ? at::empty({N, G, 4}, c.options()) : at::Tensor();
-  layer_forward(c.data_ptr<float>(), fptr(v), fptr(psi), bptr(init), N, G, M,
-                make_leak(tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset), s.data_ptr<float>(),
-                vn.data_ptr<float>(), need_stats ? stats.data_ptr<float>() : nullptr);
+  layer_forward(c.data_ptr<float>(), fptr(v), fptr(psi), fptr(f), Mf, bptr(init), N, G, M,
+                make_leak(tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset, cos_center, psi_kind),
+                s.data_ptr<float>(), vn.data_ptr<float>(), need_stats ? stats.data_ptr<float>() : nullptr);
   return {s, vn, stats};
 }
 
@@ -134,13 +137,14 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> lif_backward(
     const OptTensor& grad_s, const OptTensor& grad_v, const at::Tensor& c_in, const OptTensor& v_in,
     const OptTensor& psi_in, const OptTensor& init_in, const at::Tensor& stats, int64_t groups, double /*tau*/,
     bool adaptive, double tau_min, double tau_max, double beta, double threshold, bool detach_reset,
-    int64_t surrogate, double alpha, bool need_dv, bool need_dpsi) {
+    double cos_center, int64_t psi_kind, int64_t surrogate, double alpha, bool need_dv, bool need_dpsi) {
   // tau is part of the one leak-argument list; the backward reads the per-group tau from stats
   const at::Tensor c = c_in.contiguous(), v = opt_contig(v_in), psi = opt_contig(psi_in), init = opt_contig(init_in);
   const at::Tensor gs_t = opt_contig(grad_s), gv_t = opt_contig(grad_v);
   const int64_t N = c.size(0), G = groups, M = group_size(c, G);
   auto dc = at::empty_like(c);
   at::Tensor dv = need_dv ? at::empty_like(c) : at::Tensor();
+  need_dpsi = need_dpsi && psi_kind == 0;  // the other readings' features reach tau detached
   at::Tensor dpsi = need_dpsi ? at::zeros_like(c) : at::Tensor();
   const float *gsp = fptr(gs_t), *gvp = fptr(gv_t), *cp = c.data_ptr<float>(), *vp = fptr(v), *pp = fptr(psi),
               *st = stats.data_ptr<float>();
@@ -149,6 +153,9 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> lif_backward(
         *dpp = need_dpsi ? dpsi.data_ptr<float>() : nullptr;
   const std::vector<float> zeros((vp && gsp && gvp) ? 0 : M, 0.f);  // stands in for an absent v or grad
   const float th = (float)threshold, trange = (float)(tau_max - tau_min), b = (float)beta, a = (float)alpha;
+  const float c0 = (float)cos_center;
+  // only the legacy reading (psi = the current, kind 0) passes a gradient through tau
+  const bool cos_grad = adaptive && psi_kind == 0;
   for (int64_t n = 0; n < N; ++n) {
     const float k = (ip && ip[n]) ? 0.f : 1.f;
     for (int64_t g = 0; g < G; ++g) {
@@ -163,8 +170,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> lif_backward(
       float* dvb = dvp ? dvp + off : nullptr;
       const float dte = detach_reset ? backward_group<true>(cb, vb, gsb, gvb, te, th, surrogate, a, dcb, dvb, M)
                                      : backward_group<false>(cb, vb, gsb, gvb, te, th, surrogate, a, dcb, dvb, M);
-      if (adaptive && pp && vp) {
-        const float sig = 1.f / (1.f + std::exp(-b * cosv * k));
+      if (cos_grad && pp && vp) {
+        const float sig = 1.f / (1.f + std::exp(-b * (cosv * k - c0)));
         const float dcos = dte * k * trange * b * sig * (1.f - sig) * k;
         const float prod = cc * ppn;
         const bool clamped = !(prod > kCosEps);

@@ -25,41 +25,55 @@ static at::Tensor synapse(const Geometry& geom, int64_t l, const at::Tensor& inp
   return spikes ? synapse_forward(flat2(input), w, b, mode, 1) : at::linear(flat2(input), w, b);
 }
 
+// Layer l's feature psi for the adaptive leak (LIFParameters.psi): the current (kind 0), the current less
+// its bias (1; as c - b, what the reference computes), the layer's input (2: x for layer 0, else spikes).
+static at::Tensor leak_feature(int64_t kind, const at::Tensor& c, const OptTensor& b, const at::Tensor& input) {
+  if (kind == 2) return input.contiguous();
+  if (kind == 1 && b.has_value() && b->defined()) {
+    return c.dim() == 4 ? (c - b->view({1, -1, 1, 1})).contiguous() : (c - *b).contiguous();
+  }
+  return c;
+}
+
 // The first synapse sees the (dense) observation; the others see spikes, and the linear ones run
 // synapse_forward with `synapse_mode` (0 auto, 1 event-driven, 2 dense). v and psi hold one entry per
 // layer (undefined = fresh). keep (time_steps = 1 only): also return each layer's spikes and backward
-// statistics. Returns {out, v_next[L], current[L] (the next psi), spikes[L], stats[L]} (the last two
-// empty unless keep).
-std::tuple<at::Tensor, Tensors, Tensors, Tensors, Tensors> stack_forward(
+// statistics. Returns {out, v_next[L], current[L], feature[L] (the next psi; the current itself for the
+// legacy reading), spikes[L], stats[L]} (the last two empty unless keep).
+std::tuple<at::Tensor, Tensors, Tensors, Tensors, Tensors, Tensors> stack_forward(
     const at::Tensor& x, const Tensors& weights, const OptTensors& biases, const OptTensor& readout_w,
     const OptTensor& readout_b, OptTensors v, OptTensors psi, const OptTensor& init_in,
     const std::vector<int64_t>& groups, const std::vector<int64_t>& geometry, int64_t time_steps, double tau,
     bool adaptive, double tau_min, double tau_max, double beta, double threshold, bool detach_reset,
-    int64_t synapse_mode, bool keep) {
+    double cos_center, int64_t psi_kind, int64_t synapse_mode, bool keep) {
   const int64_t L = (int64_t)weights.size();
   TORCH_CHECK((int64_t)geometry.size() == 4 * L, "stack_forward: geometry needs 4 entries per layer");
   const Geometry geom{geometry};
-  const Leak leak = make_leak(tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset);
+  const Leak leak = make_leak(tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset, cos_center, psi_kind);
   TORCH_CHECK(!keep || time_steps == 1, "stack_forward: keep needs time_steps == 1");
   at::Tensor init = opt_contig(init_in);
   const at::Tensor c_in = synapse(geom, 0, x, weights[0], biases[0], false, synapse_mode).contiguous();
   at::Tensor acc;
-  Tensors vn(L), cs(L), ss(L), st(L);
+  Tensors vn(L), cs(L), fs(L), ss(L), st(L);
   for (int64_t t = 0; t < time_steps; ++t) {
     at::Tensor h;
     for (int64_t l = 0; l < L; ++l) {
       const at::Tensor c = l == 0 ? c_in : synapse(geom, l, h, weights[l], biases[l], true, synapse_mode).contiguous();
       const at::Tensor vl = opt_contig(v[l]), pl = leak.adaptive ? opt_contig(psi[l]) : at::Tensor();
       const int64_t N = c.size(0), G = groups[l], M = group_size(c, G);
+      const at::Tensor f = leak.adaptive ? leak_feature(leak.psi_kind, c, biases[l], l == 0 ? x : h) : c;
+      const bool own = f.data_ptr() != c.data_ptr();
       ss[l] = at::empty_like(c);
       vn[l] = at::empty_like(c);
       if (keep) st[l] = at::empty({N, G, 4}, c.options());
-      layer_forward(c.data_ptr<float>(), fptr(vl), fptr(pl), bptr(init), N, G, M, leak, ss[l].data_ptr<float>(),
+      layer_forward(c.data_ptr<float>(), fptr(vl), fptr(pl), own ? f.data_ptr<float>() : nullptr,
+                    own ? group_size(f, G) : M, bptr(init), N, G, M, leak, ss[l].data_ptr<float>(),
                     vn[l].data_ptr<float>(), keep ? st[l].data_ptr<float>() : nullptr);
       cs[l] = c;
+      fs[l] = f;
       h = ss[l];
     }
-    for (int64_t l = 0; l < L; ++l) { v[l] = vn[l]; psi[l] = cs[l]; }
+    for (int64_t l = 0; l < L; ++l) { v[l] = vn[l]; psi[l] = fs[l]; }
     init = at::Tensor();
     acc = t == 0 ? h : acc.add_(h);
   }
@@ -67,8 +81,8 @@ std::tuple<at::Tensor, Tensors, Tensors, Tensors, Tensors> stack_forward(
   const bool has_readout = readout_w.has_value() && readout_w->defined();
   at::Tensor out =
       has_readout ? synapse_forward(flat2(acc), *readout_w, readout_b, synapse_mode, time_steps == 1) : acc;
-  if (!keep) return {out, vn, cs, {}, {}};
-  return {out, vn, cs, ss, st};
+  if (!keep) return {out, vn, cs, fs, {}, {}};
+  return {out, vn, cs, fs, ss, st};
 }
 
 // Backward of stack_forward(..., keep = true). grad_v / grad_c: gradients of the v_next / current outputs
@@ -79,7 +93,7 @@ std::tuple<at::Tensor, Tensors, Tensors, at::Tensor, at::Tensor, Tensors, Tensor
     const Tensors& weights, const OptTensor& readout_w, const OptTensors& v, const OptTensors& psi,
     const OptTensor& init, const Tensors& cs, const Tensors& ss, const Tensors& st, const std::vector<int64_t>& groups,
     const std::vector<int64_t>& geometry, double tau, bool adaptive, double tau_min, double tau_max, double beta,
-    double threshold, bool detach_reset,
+    double threshold, bool detach_reset, double cos_center, int64_t psi_kind,
     int64_t surrogate, double alpha, bool need_dx, const std::vector<bool>& need_db, bool need_dbr, bool need_dv,
     bool need_dpsi) {
   const int64_t L = (int64_t)weights.size();
@@ -100,8 +114,8 @@ std::tuple<at::Tensor, Tensors, Tensors, at::Tensor, at::Tensor, Tensors, Tensor
   for (int64_t l = L - 1; l >= 0; --l) {
     auto [dc, dv_l, dpsi_l] = lif_backward(
         g.defined() ? OptTensor(g) : c10::nullopt, grad_v[l], cs[l], v[l], adaptive ? psi[l] : c10::nullopt, init,
-        st[l], groups[l], tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset, surrogate, alpha,
-        need_dv && v[l].has_value(), need_dpsi && adaptive && psi[l].has_value());
+        st[l], groups[l], tau, adaptive, tau_min, tau_max, beta, threshold, detach_reset, cos_center, psi_kind,
+        surrogate, alpha, need_dv && v[l].has_value(), need_dpsi && adaptive && psi[l].has_value());
     if (grad_c[l].has_value() && grad_c[l]->defined()) dc.add_(*grad_c[l]);
     dv[l] = dv_l;
     dpsi[l] = dpsi_l;
