@@ -21,8 +21,8 @@ from pathlib import Path
 
 from .collect import ReportError, Run, Skipped, scan_runs
 from .efficiency import efficiency_section
-from .plots import curves, membrane_plot, membrane_training_plot, sweep_plot
-from .tables import energy_table, grouped, results_table, tau_ablation_table
+from .plots import curves, leak_trace_plot, membrane_plot, membrane_training_plot, sweep_plot
+from .tables import energy_table, grouped, leak_table, results_table, tau_ablation_table
 
 
 def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) -> Path:
@@ -44,6 +44,11 @@ def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) ->
     tau = tau_ablation_table(runs)
     if tau:
         parts += ["## Leak ablation (fixed tau vs adaptive)", "", tau, ""]
+    leak = leak_table(runs)
+    if leak:
+        parts += ["## Leak and firing in the final evaluation", "", "Per LIF layer over every step of the "
+                  "evaluation episodes (each replayed from the state it acted in): a leak that adapts has a wide "
+                  "5-95% spread; a fixed one has none.", "", leak, ""]
     parts += efficiency_section(runs)
     parts += ["## Energy per decision (evaluation episodes)", "", energy_table(runs), ""]
     if left_out:
@@ -65,6 +70,8 @@ def write_report(root: Path, out: Path, skipped: list[Skipped] | None = None) ->
                 sweep_plot(runs, "radius", out / "radius_sweep.png")),
                ("noise_sweep.png", "Observation noise sweep (final return; AUC where runs have curves)",
                 sweep_plot(runs, "noise", out / "noise_sweep.png")),
+               ("leak_traces.png", "Leak tau and firing rate per LIF layer over an evaluation episode",
+                leak_trace_plot(finished, out / "leak_traces.png")),
                ("membranes.png", "Membrane potentials during evaluation", membrane_plot(runs, out / "membranes.png")),
                ("membranes_training.png", "Membrane potentials during training",
                 membrane_training_plot(runs, out / "membranes_training.png"))]

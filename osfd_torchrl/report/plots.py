@@ -176,3 +176,36 @@ def membrane_plot(runs: list[Run], path: Path) -> bool:
                 samples[f"{r.method} / {r.env}"][layer].append(v)
     panels = {name: {layer: torch.cat(vs) for layer, vs in sorted(layers.items())} for name, layers in samples.items()}
     return _histogram_panels(panels, path, "residual membrane potential (threshold 1; 1-99% range)")
+
+
+def leak_trace_plot(runs: list[Run], path: Path) -> bool:
+    """Per method and env (first seed with an evaluation that recorded it), tau and the firing rate of each
+    LIF layer over the first evaluation episode (``eval.json``'s ``layers``: ``trace_tau``, ``trace_rate``):
+    a leak that adapts moves with the episode; a fixed one is a flat line."""
+    panels: dict[str, dict[str, dict]] = {}
+    for r in sorted(runs, key=lambda r: r.seed):
+        name = f"{r.method} / {r.env} (seed {r.seed})"
+        layers = (r.eval or {}).get("layers")
+        if layers and not any(p.startswith(f"{r.method} / {r.env} ") for p in panels):
+            panels[name] = {f"{core} {layer}": v for core, per_layer in layers.items()
+                            for layer, v in per_layer.items()}
+    panels = {k: v for k, v in panels.items() if any("trace_tau" in layer for layer in v.values())}
+    if not panels:
+        return False
+    plt = _plt()
+    fig, axes = _grid(plt, len(panels), 5, 3.2)
+    for ax, (name, layers) in zip(axes, sorted(panels.items())):
+        twin = ax.twinx()
+        for label, layer in layers.items():
+            if "trace_tau" in layer:
+                line, = ax.plot(layer["trace_tau"], lw=1, label=f"{label} tau")
+                if "trace_rate" in layer:
+                    twin.plot(layer["trace_rate"], lw=0.6, ls=":", color=line.get_color())
+        ax.set_ylim(0, 1)
+        twin.set_ylim(0, 1)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("step of the first evaluation episode")
+        ax.set_ylabel("tau (solid)")
+        twin.set_ylabel("firing rate (dotted)")
+        ax.legend(fontsize=6)
+    return _save(plt, fig, path)

@@ -140,3 +140,27 @@ def tau_ablation_table(runs: list[Run]) -> str | None:
     for (env, algo), v in sorted(cells.items()):
         rows.append([env, algo] + [("{:.3f} ± {:.3f}".format(*mean_std(v[c])) if c in v else "") for c in cols])
     return _table(["env", "algo", *cols], rows)
+
+
+def leak_table(runs: list[Run]) -> str | None:
+    """Per cell and LIF layer of the final evaluation (``eval.json``'s ``layers``), means over seeds: tau's
+    5%, 50% and 95% quantiles, its 5-95% spread, and the firing rate; None where no run recorded them."""
+    rows = []
+    for (env, method), group in grouped(runs).items():
+        per_layer: dict[str, list[dict]] = defaultdict(list)
+        for r in group:
+            for core, layers in ((r.eval or {}).get("layers") or {}).items():
+                for layer, v in layers.items():
+                    per_layer[f"{core} {layer}"].append(v)
+        for layer, vs in sorted(per_layer.items()):
+            q = [v["tau_quantiles"] for v in vs if "tau_quantiles" in v]
+            rates = [v["rate_mean"] for v in vs if "rate_mean" in v]
+            taus = ["-"] * 4
+            if q:
+                m = {k: float(np.mean([x[k] for x in q])) for k in ("q05", "q50", "q95")}
+                taus = [f"{m[k]:.2f}" for k in ("q05", "q50", "q95")] + [f"{m['q95'] - m['q05']:.2f}"]
+            rows.append([env, method, layer, *taus, f"{np.mean(rates):.3f}" if rates else "-", str(len(vs))])
+    if not rows:
+        return None
+    return _table(["env", "method", "layer", "tau 5%", "tau 50%", "tau 95%", "tau 5-95% spread", "firing rate",
+                   "seeds"], rows)

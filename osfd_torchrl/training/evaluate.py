@@ -20,6 +20,8 @@ from torchrl.data import Categorical, OneHot
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.modules.utils import get_primers_from_module
 
+from ..modules.diagnostics import layer_activity
+
 EVAL_SEED_OFFSET = 10_000  # the final evaluation's env is seeded with the run's seed + this
 CURVE_SEED_OFFSET = 20_000  # ... and the evaluations during training (eval.interval) with seed + this
 
@@ -44,15 +46,73 @@ def taken_actions(env, data) -> tuple[torch.Tensor, int] | None:
     return None
 
 
+TRACE_STEPS = 200  # steps of the first episode kept as the per-layer tau / firing trace
+QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+def _core_names(policy) -> list[tuple[str, object]]:
+    """The LIF cores of a policy, each with its name in the results (``"lif"``, ``"actor"``: the state prefix)."""
+    from ..modules.diagnostics import find_cores
+
+    if not isinstance(policy, torch.nn.Module):
+        return []
+    seen, out = set(), []
+    for core in find_cores(policy):
+        if id(core) not in seen:
+            seen.add(id(core))
+            out.append((core.state_prefix, core))
+    return out
+
+
+def layer_summary(per_episode: list[list[dict[str, torch.Tensor]]]) -> dict:
+    """Per LIF layer, tau's quantiles and mean and the firing rate's mean over every step of every episode,
+    and the first episode's first ``TRACE_STEPS`` steps of both (``trace_tau``, ``trace_rate``)."""
+    out = {}
+    for i in range(len(per_episode[0])):
+        layer = {}
+        for key in ("tau", "rate"):
+            steps = [ep[i][key] for ep in per_episode if key in ep[i]]
+            if not steps:
+                continue
+            every = torch.cat(steps).float()
+            layer[f"{key}_mean"] = round(every.mean().item(), 4)
+            if key == "tau":
+                q = torch.quantile(every, torch.tensor(QUANTILES))
+                layer["tau_quantiles"] = {f"q{int(p * 100):02d}": round(v, 4) for p, v in zip(QUANTILES, q.tolist())}
+            layer[f"trace_{key}"] = [round(v, 3) for v in steps[0][:TRACE_STEPS].tolist()]
+        out[f"l{i}"] = layer
+    return out
+
+
 def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, recorder=None) -> dict:
     """Mean, std and per-episode returns (and success where the env reports it) of ``episodes`` runs; for
     a discrete action, how often the policy took each action over them (``action_counts``, every env of
     a batched env counted), the most frequent action's share of all steps (``top_action_share``; 1.0:
     the same action at every step) and a digest of the whole action sequence (``actions_sha256``, 16 hex
-    digits: two evaluations on one seed act alike at every step exactly when theirs are equal).
+    digits: two evaluations on one seed act alike at every step exactly when theirs are equal). For a
+    spiking policy, ``layers``: per core and LIF layer, tau's quantiles and the firing rate over every step
+    (each step replayed from the state it acted in), with the first episode's trace (``layer_summary``).
 
     ``recorder``: an ``EpisodeRecorder`` that records every episode (``result["videos"]`` lists the files).
     """
+    out, rollouts = _episodes(env, policy, episodes, max_steps, recorder)
+    return _with_layers(out, policy, rollouts)
+
+
+def _with_layers(out: dict, policy, rollouts: list) -> dict:
+    """``out`` with ``layers`` (``layer_summary`` per core) where ``policy`` has LIF cores; run outside any
+    ``EnergyMeter``: the replay is a diagnostic, not a decision."""
+    cores = _core_names(policy)
+    if cores and rollouts:
+        device = policy_device(policy)
+        with torch.no_grad():
+            out["layers"] = {name: layer_summary([layer_activity(core, d.reshape(-1).to(device)) for d in rollouts])
+                             for name, core in cores}
+    return out
+
+
+def _episodes(env, policy, episodes: int, max_steps: int | None, recorder) -> tuple[dict, list]:
+    """``evaluate``'s episodes: its result without ``layers``, and the rollouts of a spiking policy."""
     # a policy that is not a module (TorchRL's RandomPolicy: the study's random baseline) carries no state
     primer = get_primers_from_module(policy, warn=False) if isinstance(policy, torch.nn.Module) else None
     if primer is not None:
@@ -61,12 +121,16 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
     device = policy_device(policy)
     cast = device is not None and device != (env.device or torch.device("cpu"))  # e.g. a cuda policy, a cpu env
     returns, successes, lengths, actions, n_actions = [], [], [], [], 0
+    spiking = bool(_core_names(policy))
+    rollouts = []
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(episodes):
             acting = policy if recorder is None else recorder.watch(policy)
             data = env.rollout(cap, acting, break_when_any_done=True, auto_cast_to_device=cast)
             if recorder is not None:
                 recorder.finish(data)
+            if spiking:
+                rollouts.append(data)
             returns.append(float(data["next", "reward"].sum()))
             lengths.append(int(data.shape[-1]))
             taken = taken_actions(env, data)
@@ -89,7 +153,7 @@ def evaluate(env, policy, episodes: int, max_steps: int | None = None, *, record
         out["actions_sha256"] = hashlib.sha256(every.numpy().tobytes()).hexdigest()[:16]
     if recorder is not None:
         out["videos"] = list(recorder.videos)
-    return out
+    return out, rollouts
 
 
 def energy_summary(meter, episodes: int) -> dict:
@@ -108,9 +172,9 @@ def metered_evaluation(env, policy, episodes: int, max_steps: int | None = None,
     from ..energy import EnergyMeter
 
     with EnergyMeter(policy if networks is None else networks) as meter:
-        result = evaluate(env, policy, episodes, max_steps, recorder=recorder)
+        result, rollouts = _episodes(env, policy, episodes, max_steps, recorder)
     result["energy"] = energy_summary(meter, result["episodes"])
-    return result, meter.membranes()
+    return _with_layers(result, policy, rollouts), meter.membranes()
 
 
 def video_recorder(cfg, env, policy, run_dir: Path):

@@ -1,0 +1,103 @@
+"""The tuning protocol (benchmarks/tuning/protocol.yaml, benchmarks/tune.py): equal budgets, balanced
+designs, every planned run a valid training config, winners that become configs."""
+
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from test_train import cfg_of
+
+from osfd_torchrl.training.validate import validate_config
+
+ROOT = Path(__file__).parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import tune  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def protocol():
+    return tune.load_protocol()
+
+
+def test_every_method_of_a_budget_gets_as_many_trials_and_runs(protocol):
+    runs = tune.plan(protocol)
+    by_budget: dict[str, set[int]] = {}
+    for m, spec in protocol["methods"].items():
+        mine = [r for r in runs if r.method == m]
+        by_budget.setdefault(spec["cells"], set()).add(len(mine))
+        assert {r.seed for r in mine} == set(protocol["seeds"])
+    assert by_budget == {"dqn": {8 * 3 * 2}, "ppo": {4 * 2 * 2}}
+    assert not {100, 101} & set(range(10)) and set(protocol["seeds"]) == {100, 101}  # never a study seed
+
+
+@pytest.mark.parametrize("method", ["ann", "drqn", "snn", "osfd", "ppo_ann", "ppo_osfd"])
+def test_each_design_tries_both_levels_of_every_factor_equally_and_starts_at_the_defaults(protocol, method):
+    trials = tune.design(protocol, method)
+    assert all(level == 0 for level in trials[0].values())  # trial 0: every factor at "-"
+    for factor in trials[0]:
+        assert sum(t[factor] for t in trials) == len(trials) // 2, factor
+    assert len({tuple(sorted(t.items())) for t in trials}) == len(trials)  # no trial twice
+
+
+def test_the_osfd_search_space_holds_the_leak_readings(protocol):
+    settings = {s for t in tune.design(protocol, "osfd") for s in tune.trial_settings(protocol, "osfd", t)}
+    assert {"model.psi=synaptic", "model.psi=input", "model.cos_center=0.9", "model.init=firing",
+            "model.tau_max=0.5", "algo.target_update=soft"} <= settings
+
+
+@pytest.mark.parametrize("method", ["ann", "drqn", "snn", "osfd", "ppo_ann", "ppo_osfd"])
+def test_every_trial_composes_to_a_valid_training_config(protocol, method):
+    runs = [r for r in tune.plan(protocol) if r.method == method and r.seed == 100]
+    for r in runs[:: len(protocol["cells"][protocol["methods"][method]["cells"]])]:  # one cell per trial
+        cfg = cfg_of(f"+reproduce={r.sweep}", *r.overrides)
+        validate_config(cfg)
+        assert cfg.seed == 100 and cfg.eval.interval > 0
+        assert cfg.algo.name == ("ppo" if method.startswith("ppo") else "dqn")
+        assert r.command.startswith("python -m osfd_torchrl.train +reproduce=")
+
+
+def _plant(run_dir: Path, values: list[float], final: float) -> None:
+    import json
+
+    run_dir.mkdir(parents=True)
+    rows = ["frames,mean"] + [f"{5000 * i},{v}" for i, v in enumerate(values)]
+    (run_dir / "eval_curve.csv").write_text("\n".join(rows) + "\n")
+    (run_dir / "eval.json").write_text(json.dumps({"mean": final}))
+
+
+def test_the_winner_is_the_best_mean_normalised_auc_and_becomes_a_config(protocol, tmp_path):
+    runs = [r for r in tune.plan(protocol) if r.method == "osfd"]
+    for r in runs:
+        good = r.trial == 5
+        value = 0.9 if good else 0.1
+        if r.cell == "env=mediumClassic":
+            value = -50.0 if good else -400.0
+        _plant(tmp_path / "runs" / r.sweep / r.name, [value] * 3, value)
+    text, winners = tune.summarize(protocol, tmp_path / "runs")
+    assert winners == {"osfd": 5}  # the other methods have no runs: no winner yet
+    assert "| **5** |" in text and "## ann" in text
+    conf = tmp_path / "conf"
+    shutil.copytree(ROOT / "conf", conf)
+    (conf / "tuned").mkdir(exist_ok=True)
+    (conf / "tuned" / "osfd.yaml").write_text(tune.tuned_config(protocol, "osfd", 5))
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = compose("config", overrides=["+tuned=osfd"])
+    expected = dict(s.split("=", 1) for s in tune.trial_settings(protocol, "osfd", tune.design(protocol, "osfd")[5])
+                    if "." in s.split("=", 1)[0])
+    assert cfg.model.family == "osfd"
+    for key, value in expected.items():
+        assert str(OmegaConf.select(cfg, key)) == str(yaml.safe_load(value)), key
+
+
+def test_a_protocol_with_unequal_budgets_is_refused(tmp_path):
+    data = yaml.safe_load(tune.PROTOCOL.read_text())
+    data["methods"]["osfd"]["factors"].append("init")
+    del data["methods"]["osfd"]["generated"]["init"]
+    bad = tmp_path / "protocol.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    with pytest.raises(SystemExit, match="unequal trial counts"):
+        tune.load_protocol(bad)
