@@ -171,7 +171,11 @@ def run_scores(run: TrialRun, runs_dir: Path, bounds: dict[str, list[float]]) ->
     last = curve[-1]["frames"]
     late = [row["mean"] for row in curve if row["frames"] >= last / 2]
     final = json.loads((path / "eval.json").read_text())["mean"]
-    return {"auc": norm(area), "spread": float(np.std(late)) / (hi - lo), "final": norm(final)}
+    # flips: how often the greedy curve crosses the cell's midpoint from one point to the next (a policy
+    # that learns and keeps it crosses once; one that churns, every few points)
+    above = [norm(row["mean"]) > 0.5 for row in curve]
+    flips = sum(a != b for a, b in zip(above, above[1:]))
+    return {"auc": norm(area), "spread": float(np.std(late)) / (hi - lo), "final": norm(final), "flips": flips}
 
 
 def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
@@ -182,7 +186,9 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
              f"`{reproduce._shown(runs_dir)}`; the protocol: `benchmarks/tuning/protocol.yaml`. Objective: the mean "
              "normalised AUC of the greedy evaluation return over the method's cells and seeds (higher is better); "
              "spread: the std of the greedy curve over the last half of training, normalised alike (lower is "
-             "steadier); final: the final greedy return, normalised alike, mean over cells and seeds. "
+             "steadier); flips: how often the greedy curve crosses the normalised midpoint 0.5 between "
+             "consecutive points, mean per run (churn); final: the final greedy return, normalised alike, mean "
+             "over cells and seeds. "
              "The winner (**bold**) is marked once "
              "every run of its method is done.", ""]
     winners = {}
@@ -203,18 +209,20 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
             aucs = [scores[r]["auc"] for r in done]
             spread = [scores[r]["spread"] for r in done]
             finals = [scores[r]["final"] for r in done]
+            flips = [scores[r]["flips"] for r in done]
             if len(done) == len(mine):
                 objective[k] = (round(float(np.mean(aucs)), 3), -float(np.mean(spread)), -k)
             plus = [f for f, lv in levels.items() if lv] or ["(all -: the defaults)"]
             rows.append([str(k), ", ".join(plus), *per_cell, f"{np.mean(aucs):+.3f}" if aucs else "-",
-                         f"{np.mean(spread):.3f}" if spread else "-", f"{np.mean(finals):+.3f}" if finals else "-",
-                         f"{len(done)}/{len(mine)}"])
+                         f"{np.mean(spread):.3f}" if spread else "-", f"{np.mean(flips):.1f}" if flips else "-",
+                         f"{np.mean(finals):+.3f}" if finals else "-", f"{len(done)}/{len(mine)}"])
         if done_all and objective:
             winners[m] = max(objective, key=objective.get)
             rows[winners[m]] = [f"**{v}**" for v in rows[winners[m]]]
         generated = spec.get("generated") or {}
         gen_text = "; generated (odd parity of): " + ", ".join(f"{f} <- {', '.join(g)}" for f, g in generated.items())
-        header = ["trial", "factors at +", *(f"{c} AUC" for c in cells), "objective", "spread", "final", "runs"]
+        header = ["trial", "factors at +", *(f"{c} AUC" for c in cells), "objective", "spread", "flips", "final",
+                  "runs"]
         lines += [f"## {m}", "", f"Factors: {', '.join(spec['factors'])}" + (gen_text if generated else "")
                   + f". Fixed: `{' '.join(spec['fixed'])}`.", "",
                   "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
