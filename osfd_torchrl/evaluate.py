@@ -9,7 +9,8 @@ the weights load with torch.load(weights_only=True)). KEY=VALUE pairs change the
 stay). By default the episodes are those of the run's own final evaluation (same env seed, count and
 cap), so the returns equal its eval.json.
 
-Writes RUN_DIR/evaluate/<name>.json (name: seed<S>, the overrides, -stochastic) and, with --video,
+Writes RUN_DIR/evaluate/<name>.json (name: seed<S>, the overrides, episodes<N> and max_steps<M> where
+they differ from the run's own evaluation, -stochastic: other options never share a file) and, with --video,
 RUN_DIR/evaluate/<name>/episode_<i>.gif (or .mp4): one frame per decision with the step, the return
 so far and, for spiking models, each layer's firing rate; maze and Pac-Man from above, dmlab first-
 person. A bad value stops with one line, `error: ...`, exit status 2.
@@ -68,11 +69,22 @@ def parse_overrides(pairs: list[str]) -> dict[str, str]:
     return out
 
 
-def result_name(seed: int, overrides: dict[str, str], stochastic: bool = False) -> str:
-    """``seed<S>`` plus the overrides (and ``stochastic``), in a file-name-safe form."""
+def result_name(seed: int, overrides: dict[str, str], stochastic: bool = False, episodes: int | None = None,
+                max_steps: int | None = None) -> str:
+    """``seed<S>`` plus every option that changes the result: the overrides, ``episodes<N>`` and
+    ``max_steps<M>`` (given where they differ from the run's own evaluation) and ``stochastic``, in a
+    file-name-safe form; a name cut to its 120 characters ends in a digest of the whole, so two
+    evaluations with other options never share a file."""
     parts = [f"seed{seed}"] + [f"{k.removeprefix('env.')}={v}" for k, v in overrides.items()]
+    parts += [f"episodes{episodes}"] if episodes is not None else []
+    parts += [f"max_steps{max_steps}"] if max_steps is not None else []
     parts += ["stochastic"] if stochastic else []
-    return re.sub(r"[^\w.=+-]+", "_", "-".join(parts))[:120]
+    name = re.sub(r"[^\w.=+-]+", "_", "-".join(parts))
+    if len(name) > 120:
+        import hashlib
+
+        name = name[:107] + "-" + hashlib.sha256("-".join(parts).encode()).hexdigest()[:12]
+    return name
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -91,7 +103,10 @@ def run(args: argparse.Namespace) -> dict:
     episodes = args.episodes or int(cfg.eval.episodes)
     max_steps = args.max_steps or cfg.eval.get("max_steps", None)
     out = args.out or args.run_dir / "evaluate"
-    name = result_name(seed, overrides, args.stochastic)
+    own_steps = cfg.eval.get("max_steps", None)
+    name = result_name(seed, overrides, args.stochastic,
+                       episodes=episodes if episodes != int(cfg.eval.episodes) else None,
+                       max_steps=max_steps if max_steps != own_steps else None)
     torch.set_num_threads(int(cfg.get("threads", 1)))
     torch.manual_seed(seed)  # only a stochastic policy draws from it
     recorder = contextlib.nullcontext()

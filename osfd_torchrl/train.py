@@ -41,12 +41,12 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, OneHot
 
 from .algorithms import make_ppo_learner, make_q_learner
-from .errors import ConfigError, NonFiniteError
+from .errors import ConfigError, Interrupted, NonFiniteError, RunWriteError
 from .models.firing_init import init_network
 from .modules import IS_INIT
 from .modules.diagnostics import find_cores, spiking_stats
 from .training.builders import build_env, build_model, env_factory, resolve_backbone, resolve_device
-from .training.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from .training.checkpoint import CHECKPOINT, load_checkpoint, model_identity, save_checkpoint
 from .training.evaluate import CURVE_SEED_OFFSET, EVAL_SEED_OFFSET, evaluate, metered_evaluation, video_recorder
 from .training.faults import pause_point
 from .training.metrics import CURVE_COLUMNS, MetricsCSV, plot_learning_curve, truncate_logger_files
@@ -196,13 +196,39 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         return _train(cfg, run_dir)
 
 
+def machine_memory() -> int:
+    """This machine's physical memory in bytes (0 where the system does not say)."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return 0
+
+
+def check_replay_fits(cfg: DictConfig, learner, env) -> None:
+    """``ConfigError`` before anything is written where ``algo.buffer_size`` transitions cannot fit in this
+    machine's memory (the storage reserves them at its first write; the run would die of it hours in)."""
+    if getattr(learner, "buffer", None) is None or resolve_device(cfg).type != "cpu":
+        return
+    item = learner.replay_item_bytes(env)
+    held = min(int(cfg.algo.buffer_size), int(cfg.total_frames))  # what the run ever writes into it
+    need, have = held * item, machine_memory()
+    if have and need > have:
+        raise ConfigError(f"algo.buffer_size={cfg.algo.buffer_size}: the replay buffer would hold {held:,} "
+                          f"transitions of {item:,} bytes ({need / 1e9:.1f} GB), more than this machine's "
+                          f"{have / 1e9:.1f} GB of memory; at most {have // item:,} transitions fit")
+
+
 def restore_or_start(cfg: DictConfig, run_dir: Path, learner, saved: DictConfig | None) -> dict:
     """The counters to train from: the checkpoint's on resume (the learner loaded from it; an extended
     ``total_frames`` written into the run's config), zeros for a fresh run (its config written)."""
     counters = {"frames": 0, "episodes": 0, "wall_time": 0.0}
     if cfg.resume:
-        counters = load_checkpoint(run_dir, learner, replay=bool(cfg.checkpoint.replay_buffer))
-        if int(cfg.total_frames) < counters["frames"]:
+        counters = load_checkpoint(run_dir, learner, replay=bool(cfg.checkpoint.replay_buffer), cfg=cfg)
+        # a run's last batch may overshoot its total (whole steps of every board): it is then complete, and
+        # resuming it runs what is left, the final evaluation; a total below both is a shortening
+        if int(cfg.total_frames) < min(counters["frames"], int(saved.total_frames)):
             raise ConfigError(f"total_frames={cfg.total_frames}: the run in {run_dir} has trained "
                               f"{counters['frames']} frames already (resume can extend a run, not shorten it)")
         remove_stale_temps(run_dir)  # a killed run's unfinished temp files
@@ -285,6 +311,7 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     env = build_env(cfg.env, cfg.seed, 1 if workers > 1 else collector_envs(cfg), bool(cfg.algo.get("continuous",
                                                                                                      False)))
     learner = make_learner(cfg, env, init_obs=None if cfg.resume else init_observations(cfg))
+    check_replay_fits(cfg, learner, env)
     counters = restore_or_start(cfg, run_dir, learner, saved)
     cores = find_cores(learner.policy)
     prefixes = ["actor_", "critic_"] if cfg.algo.name == "ppo" else [""]
@@ -365,12 +392,13 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
             next_curve += curve_every
         if next_ckpt is not None and counters["frames"] >= next_ckpt:
             counters["wall_time"] = time.time() - start
-            save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer))
+            save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer),
+                            identity=model_identity(cfg))
             next_ckpt += cfg.checkpoint.interval
     bar.close()
     collector.shutdown()
     counters["wall_time"] = time.time() - start
-    save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer))
+    save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer), identity=model_identity(cfg))
     if snapshots:  # membrane distributions at a few points of training (first, middle, last log rows)
         keep = sorted(snapshots)
         keep = sorted({keep[0], keep[len(keep) // 2], keep[-1]})
@@ -424,8 +452,28 @@ def run_directory(cfg: DictConfig) -> Path:
     return Path(HydraConfig.get().runtime.output_dir)
 
 
+def _on_sigterm(signum, frame):
+    raise Interrupted()
+
+
+def resume_hint(run_dir: Path) -> str:
+    """Where a stopped run goes on from: the command, and its last checkpoint's frame (read, not trusted)."""
+    from .training.checkpoint import CheckpointRefused, load_tensors
+
+    cmd = f"python -m osfd_torchrl.train resume={run_dir}"
+    try:
+        frames = int(load_tensors(run_dir / CHECKPOINT)["counters"]["frames"])
+    except (CheckpointRefused, KeyError, TypeError, ValueError):
+        return f"no checkpoint in {run_dir} yet: start the run anew in a new directory"
+    return f"resume with `{cmd}` (from its checkpoint at frame {frames})"
+
+
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> float | None:
+    import signal
+
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)  # a cluster's stop ends the run as Ctrl-C does
+    run_dir = None
     try:
         run_dir = run_directory(cfg)
         if cfg.resume:  # the run's own config.yaml; a conflicting override is refused
@@ -437,6 +485,17 @@ def main(cfg: DictConfig) -> float | None:
     except NonFiniteError as err:  # check_finite: a NaN/inf in a batch, a loss or a gradient norm
         print(f"error: {err}", file=sys.stderr)
         sys.exit(1)
+    except RunWriteError as err:  # a full disk, a read-only directory: the files it replaces are intact
+        where = f"; {resume_hint(run_dir)} once it can be written" if run_dir is not None else ""
+        print(f"error: {err}{where}", file=sys.stderr)
+        sys.exit(1)
+    except (KeyboardInterrupt, Interrupted) as err:
+        what = "terminated (SIGTERM)" if isinstance(err, Interrupted) else "interrupted (Ctrl-C)"
+        where = f": {resume_hint(run_dir)}" if run_dir is not None else ""
+        print(f"{what}{where}", file=sys.stderr)
+        sys.exit(143 if isinstance(err, Interrupted) else 130)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     return result["mean"]
 
 

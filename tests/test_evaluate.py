@@ -180,7 +180,8 @@ def test_a_crafted_pickled_checkpoint_is_refused_not_executed(runs, tmp_path, ca
     ("no_checkpoint", r"checkpoint\.pt: missing"),
     ("garbage_checkpoint", r"checkpoint\.pt: not a readable checkpoint"),
     ("old_format", r"checkpoint\.pt: checkpoint format 1, this version reads format 2"),
-    ("other_networks", r"checkpoint\.pt: does not fit .*config\.yaml \(.*shape"),
+    ("other_networks", r"checkpoint\.pt: the checkpoint of another model \(model\.hidden_sizes=\[32, 32\]\); "
+                       r".*config\.yaml says model\.hidden_sizes=\[16, 16\]"),
 ])
 def test_a_missing_or_malformed_run_directory_is_one_error_naming_the_file(runs, tmp_path, case, match):
     from osfd_torchrl import load_policy
@@ -238,7 +239,7 @@ def test_evaluate_seed_and_overrides_name_their_own_result(runs, capsys):
     from osfd_torchrl.evaluate import main
 
     assert main([str(runs["pacman"]), "--seed", "7", "radius=1", "--episodes", "1"]) == 0
-    result = json.loads((runs["pacman"] / "evaluate" / "seed7-radius=1.json").read_text())
+    result = json.loads((runs["pacman"] / "evaluate" / "seed7-radius=1-episodes1.json").read_text())  # its options
     assert result["seed"] == 7 and result["episodes"] == 1 and result["overrides"] == {"radius": "1"}
     assert "videos" not in result
 

@@ -119,6 +119,32 @@ class QLearner:
     def eval_policy(self):
         return self.qnet
 
+    def replay_item_bytes(self, env) -> int:
+        """Bytes one stored transition takes in the replay buffer: its ``replay_keys`` as the policy writes
+        them (one fake step of ``env`` acted on, the random state put back), float16 states with
+        ``replay.half_state``, and the buffer's own int64 index: what ``algo.buffer_size`` items reserve
+        once the storage is first written."""
+        from torchrl.modules.utils import get_primers_from_module
+
+        fake = env.fake_tensordict()
+        fake = fake.reshape(-1)[:1] if fake.batch_dims else fake.unsqueeze(0)
+        primer = get_primers_from_module(self.policy, warn=False)
+        if primer is not None:
+            for name, spec in primer.primers.items():
+                fake.set(name, spec.zero().unsqueeze(0).to(fake.device))
+        with torch.random.fork_rng(devices=[]), torch.no_grad():
+            acted = self.policy(fake.clone())
+        total = 8  # the buffer's own index
+        for key in self.replay_keys:
+            name = key[-1] if isinstance(key, tuple) else key
+            t = acted.get(key, None)
+            if t is None:  # ("collector", "traj_ids"): one int64
+                total += 8
+                continue
+            size = 2 if (self.half_state and name in self.state_keys) else t.element_size()
+            total += t[0].numel() * size
+        return total
+
     def _store(self, data: TensorDictBase) -> None:
         if self.sarsa:
             data = add_next_action(data)

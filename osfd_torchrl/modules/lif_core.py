@@ -83,6 +83,11 @@ class LIFCore(TensorDictModuleBase):
         synapse_backend: how a fused linear core's acting step runs the synapses that see spikes:
             ``"auto"`` (a cost model picks per call), ``"dense"`` or ``"event"`` (event-driven).
         default_recurrent_mode: mode used outside ``torchrl.modules.set_recurrent_mode``.
+        check_finite: refuse (``ValueError`` naming the key) an input or a state holding a NaN or an
+            infinity, which would otherwise give finite outputs and a NaN membrane that silences the layer
+            for the rest of the episode. Off by default: it adds a pass over every input and state per
+            call (~2x a batch-1 acting step here); the training entry point has its own guard. A plain
+            attribute: ``core.check_finite = True`` switches it on for a built core.
 
     Shapes: step mode takes any batch ``[*B]``; sequence mode takes ``[*B, T]`` with time last
     (a 1-d tensordict is one sequence; replay single transitions as ``sample.unsqueeze(-1)``).
@@ -106,6 +111,7 @@ class LIFCore(TensorDictModuleBase):
         backend: str = "auto",
         synapse_backend: str = "auto",
         default_recurrent_mode: bool = False,
+        check_finite: bool = False,
     ) -> None:
         super().__init__()
         if len(synapses) == 0:
@@ -126,6 +132,7 @@ class LIFCore(TensorDictModuleBase):
         _backend.check_backend(backend, synapse_backend, self.surrogate)
         self.backend, self.synapse_backend = backend, synapse_backend
         self._default_recurrent_mode = bool(default_recurrent_mode)
+        self.check_finite = bool(check_finite)
         self.in_key, self.out_key, self.state_prefix = in_key, out_key, state_prefix
 
         self.layer_shapes = self._infer_layer_shapes()
@@ -227,6 +234,8 @@ class LIFCore(TensorDictModuleBase):
 
         ``init`` (bool ``[N]`` or ``[N, 1]``, step mode only) marks samples whose episode starts here.
         """
+        if x.shape[0] == 0:  # an empty batch: outputs of the right shapes, nothing computed
+            return self._empty_decision(x)
         fused = self._may_fuse and _backend.can_fuse(x)
         if not fused and self.backend == "fused":
             raise RuntimeError(f"{type(self).__name__}(backend='fused') cannot run this call: "
@@ -263,6 +272,16 @@ class LIFCore(TensorDictModuleBase):
             acc = acc / self.time_steps
         out = acc if self.readout is None else self.readout(acc)
         return out, v, psi
+
+    def _empty_decision(self, x: torch.Tensor):
+        """``_decide``'s outputs for a batch of 0 samples (flattening a conv map of 0 samples is ambiguous)."""
+        h = torch.zeros(1, *self.input_shape, dtype=x.dtype, device=x.device)
+        for syn in self._synapse_tuple:  # with autograd where it is on: an empty loss still backpropagates
+            h = syn(h)
+        out = h if self.readout is None else self.readout(h)
+        empty = [torch.zeros(0, *s, dtype=x.dtype, device=x.device) for s in self.layer_shapes]
+        feats = [torch.zeros(0, *s, dtype=x.dtype, device=x.device) for s in self.feature_shapes]
+        return out[:0], empty, feats
 
     def leak_feature(self, layer: int, current: torch.Tensor, layer_input: torch.Tensor) -> torch.Tensor:
         """psi of ``layer`` (``params.psi``) from its current ``[N, *F]`` and its input ``[N, *in]``: the
@@ -315,6 +334,9 @@ class LIFCore(TensorDictModuleBase):
             if val.shape != shape:
                 nb = len(batch)
                 raise bad_state_shape_error(type(self).__name__, k, val.shape[nb:], self._state_shapes[k])
+            if val.dtype != self._param_dtype:
+                raise TypeError(f"{type(self).__name__}: state {k!r} is {val.dtype}, the core computes in "
+                                f"{self._param_dtype} (cast the state, or the core: core.to({val.dtype}))")
             values.append(val)
         is_init = _get(td, IS_INIT)
         if is_init is None:
@@ -329,8 +351,15 @@ class LIFCore(TensorDictModuleBase):
         psi = values[n:] if self._params.adaptive else [None] * n
         return v, psi, is_init
 
+    def _check_finite(self, named: list[tuple[NestedKey, torch.Tensor | None]]) -> None:
+        for key, t in named:
+            if t is not None and t.is_floating_point() and not bool(torch.isfinite(t).all()):
+                raise ValueError(f"{type(self).__name__}: {key!r} holds a NaN or an infinity (check_finite=True)")
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         x = self._read_input(tensordict)
+        if self.check_finite:
+            self._check_finite([(self.in_key, x)])
         if not self.state_keys:
             batch = tensordict.batch_size
             out, _, _ = self._decide(x.reshape(batch.numel(), *self.input_shape), [None] * len(self.synapses),
@@ -338,6 +367,8 @@ class LIFCore(TensorDictModuleBase):
             _set(tensordict, self.out_key, out.reshape(*batch, *out.shape[1:]))
             return tensordict
         v, psi, is_init = self._read_states(tensordict)
+        if self.check_finite:
+            self._check_finite(list(zip(self.state_keys, [*v, *(p for p in psi if p is not None)])))
         if self.recurrent_mode:
             return self._forward_sequence(tensordict, x, v, psi, is_init)
         return self._forward_step(tensordict, x, v, psi, is_init)

@@ -161,6 +161,7 @@ def scan_runs(root: Path) -> tuple[list[Run], list[Skipped]]:
     if not runs:
         raise ReportError(f"{root}: no readable run; " + "; ".join(s.reason for s in skipped))
     check_distinct_seeds(runs)
+    check_alike(runs)
     return runs, skipped
 
 
@@ -173,6 +174,40 @@ def check_distinct_seeds(runs: list[Run]) -> None:
             raise ReportError(f"{seen[key].path} and {r.path} are both {r.env} / {r.method} with seed {r.seed}: "
                               "a cell would count them as two seeds; keep one, or rerun one with another seed")
         seen[key] = r
+
+
+# keys a cell's runs may differ in besides the seed: where and how a run computed, not what
+MAY_DIFFER = ("seed", "device", "threads", "resume", "logger.", "checkpoint.", "eval.video", "model.backend",
+              "model.synapse_backend")
+
+
+def _leaves(tree: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in tree.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        out.update(_leaves(v, key) if isinstance(v, dict) else {key: v})
+    return out
+
+
+def check_alike(runs: list[Run]) -> None:
+    """The tables average a cell (env, method) over its runs as seeds of one configuration: runs of a cell
+    that differ in any other key (``total_frames``, ``algo.lr``, ...) are refused, naming the key, the values
+    and the runs. A key some runs lack (written before it existed) and the others agree on is no difference."""
+    cells: dict[tuple[str, str], list[Run]] = {}
+    for r in runs:
+        cells.setdefault((r.env, r.method), []).append(r)
+    for (env, method), group in cells.items():
+        if len(group) < 2:
+            continue
+        flat = [_leaves(r.config) for r in group]
+        for key in sorted(set().union(*flat)):
+            if key.startswith(MAY_DIFFER) or key in MAY_DIFFER:
+                continue
+            values = {repr(f[key]) for f in flat if key in f}
+            if len(values) > 1:
+                shown = "; ".join(f"{key}={f[key]!r} in {r.path}" for r, f in zip(group, flat) if key in f)
+                raise ReportError(f"{env} / {method}: its runs differ in {key} ({shown}): a cell's runs may differ "
+                                  "only in their seed; move the unlike runs to a directory of their own")
 
 
 def find_runs(root: Path) -> list[Run]:

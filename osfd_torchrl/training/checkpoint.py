@@ -36,6 +36,8 @@ from ..errors import ConfigError
 from .run_dir import replace_atomically
 
 CHECKPOINT = "checkpoint.pt"
+# model keys that say how a run computes, not which network it is: a checkpoint moves between them freely
+_IMPLEMENTATION_KEYS = ("backend", "synapse_backend")
 REPLAY_PREFIX = "replay_buffer."
 FORMAT = 2  # 1: the pickled format of earlier versions (numpy RNG objects, TorchRL buffer dumps)
 
@@ -103,6 +105,76 @@ def safe_load(path: Path) -> dict:
     return state
 
 
+def model_identity(cfg) -> dict[str, object]:
+    """What a checkpoint records of the network it holds: ``algo.name`` and every ``model.*`` key of the
+    run's config (resolved) but the implementation choices (``backend``, ``synapse_backend``)."""
+    from omegaconf import OmegaConf
+
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    ident = {"algo.name": str(cfg.algo.name)}
+    ident.update({f"model.{k}": v for k, v in sorted(model.items()) if k not in _IMPLEMENTATION_KEYS})
+    return ident
+
+
+def check_identity(state: dict, cfg, path: Path, config: str = "config.yaml") -> None:
+    """``ConfigError`` where the checkpoint ``state`` (read from ``path``) was written for another network
+    than ``cfg`` describes, naming every key that differs; a checkpoint written before it recorded its model
+    (no ``model`` entry) is checked by its tensors' shapes alone."""
+    saved = state.get("model")
+    if not isinstance(saved, dict):
+        return
+    mine = model_identity(cfg)
+    differ = [k for k in sorted(set(saved) | set(mine)) if saved.get(k, "absent") != mine.get(k, "absent")]
+    if differ:
+        has = ", ".join(f"{k}={saved.get(k, 'absent')}" for k in differ)
+        want = ", ".join(f"{k}={mine.get(k, 'absent')}" for k in differ)
+        raise ConfigError(f"{path}: the checkpoint of another model ({has}); {config} says {want}")
+
+
+def _tensors(tree, prefix: str = ""):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _tensors(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(tree, torch.Tensor):
+        yield prefix, tree
+
+
+def check_finite_weights(state: dict, path: Path) -> None:
+    """``ConfigError`` naming the first tensor of the learner's state (weights, optimizer moments) that
+    holds a NaN or an infinity: such a checkpoint would act, train and export garbage without a word."""
+    for name, t in _tensors(state.get("learner", {}), "learner"):
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            bad = int((~torch.isfinite(t)).sum())
+            raise ConfigError(f"{path}: non-finite weights in {name} ({bad} of {t.numel()} values NaN or inf): "
+                              "refused (a run diverged or the file was altered)")
+
+
+def check_fits(expected: dict, saved: dict, path: Path, config: str = "the run's config") -> None:
+    """``ConfigError`` naming the first tensor of ``saved`` whose shape differs from ``expected``'s (a state
+    dict of the networks ``config`` builds), or a tensor one has and the other lacks: a plain line instead
+    of torch's (or tensordict's) error, which names neither the full key nor both shapes."""
+    mine = {k: tuple(t.shape) for k, t in _tensors(expected)}
+    theirs = {k: tuple(t.shape) for k, t in _tensors(saved)}
+    for k in sorted(set(mine) & set(theirs)):
+        if mine[k] != theirs[k]:
+            raise ConfigError(f"{path}: {k} has shape {list(theirs[k])}, {config} builds {list(mine[k])}")
+    missing, extra = sorted(set(mine) - set(theirs)), sorted(set(theirs) - set(mine))
+    if missing or extra:
+        parts = ([f"lacks {', '.join(missing[:3])}" + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")]
+                 if missing else []) + ([f"has {', '.join(extra[:3])}" + (f" and {len(extra) - 3} more"
+                                                                           if len(extra) > 3 else "")]
+                                        if extra else [])
+        raise ConfigError(f"{path}: {' and '.join(parts)}, which the networks {config} builds do not")
+
+
+def load_error_line(err: Exception) -> str:
+    """The line of a ``load_state_dict`` error that names the parameter (torch puts it after a header line
+    ``Error(s) in loading state_dict for X:``), with the error's type."""
+    lines = [ln.strip() for ln in str(err).strip().splitlines() if ln.strip()]
+    specific = next((ln for ln in lines[1:] if ln), lines[0] if lines else "")
+    return f"{type(err).__name__}: {specific}" if specific else type(err).__name__
+
+
 def _save(obj: dict, path: Path, point: str, frames: int) -> None:
     replace_atomically(path, lambda f: torch.save(obj, f), point=point, frames=frames)
 
@@ -155,31 +227,41 @@ def _leaves(d: dict):
             yield v
 
 
-def save_checkpoint(run_dir: Path, learner, counters: dict, replay: bool) -> None:
+def save_checkpoint(run_dir: Path, learner, counters: dict, replay: bool, identity: dict | None = None) -> None:
+    """``identity``: ``model_identity(cfg)``, what a later read checks the run's config against."""
     run_dir = Path(run_dir)
     frames = int(counters["frames"])
     buffer = getattr(learner, "buffer", None) if replay else None
     meta = save_replay(run_dir, buffer, frames) if buffer is not None else None
     state = {"format": FORMAT, "learner": learner.state_dict(), "counters": dict(counters), "rng": rng_state(),
              "replay": meta}
+    if identity is not None:
+        state["model"] = dict(identity)
     _save(state, run_dir / CHECKPOINT, "checkpoint", frames)
     for old in run_dir.glob(f"{REPLAY_PREFIX}*.pt"):  # files no checkpoint names any more
         if meta is None or old.name != meta["file"]:
             old.unlink(missing_ok=True)
 
 
-def load_checkpoint(run_dir: Path, learner, replay: bool) -> dict:
-    """Restore ``learner``, the RNGs and (``replay``) the replay buffer; returns the counters."""
+def load_checkpoint(run_dir: Path, learner, replay: bool, cfg=None) -> dict:
+    """Restore ``learner``, the RNGs and (``replay``) the replay buffer; returns the counters. ``cfg``: the
+    run's config, which the checkpoint's recorded model must match (``check_identity``)."""
     path = Path(run_dir) / CHECKPOINT
     if not path.exists():
         raise ConfigError(f"resume: no {CHECKPOINT} in {run_dir} (a run stopped before its first checkpoint "
                           "cannot be resumed: start it anew in a new directory)")
     state = safe_load(path)
     try:
+        if cfg is not None:
+            check_identity(state, cfg, path)
+        check_finite_weights(state, path)
+        check_fits(learner.state_dict().get("loss", {}), state["learner"].get("loss", {}), path)
+    except ConfigError as err:
+        raise ConfigError(f"resume: {err}") from None
+    try:
         learner.load_state_dict(state["learner"])
     except (RuntimeError, KeyError, ValueError) as err:
-        first = str(err).strip().splitlines()[0]
-        raise ConfigError(f"resume: {path} does not fit the run's config ({type(err).__name__}: {first})") from None
+        raise ConfigError(f"resume: {path} does not fit the run's config ({load_error_line(err)})") from None
     set_rng_state(state["rng"])
     buffer = getattr(learner, "buffer", None)
     if replay and buffer is not None:

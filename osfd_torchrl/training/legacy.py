@@ -2,7 +2,9 @@
 
 Keys added since are filled with the value the older code used, never with today's default: a run
 whose ``config.yaml`` predates ``model.psi`` compared the synaptic current with its bias
-(``current_bias``) at ``cos_center = 0``, whatever the library's default reading is now.
+(``current_bias``) at ``cos_center = 0``, whatever the library's default reading is now. Any other
+model key the family takes must be in the file (``check_model_complete``): a missing one is refused,
+not silently built with the code's default.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from ..spiking.lif import LEGACY_PSI
 # key -> the value every run written before the key existed used: the osfd family's leak, and the
 # spiking families' initialisation (PyTorch's own)
 OSFD_KEYS_ADDED = {"psi": LEGACY_PSI, "cos_center": 0.0}
-SPIKING_KEYS_ADDED = {"init": "default", "init_rate": 0.1}
+SPIKING_KEYS_ADDED = {"init": "default", "init_rate": 0.1, "backend": "auto", "synapse_backend": "auto"}
 _SPIKING = ("qann", "snn", "osfd_fixed", "osfd")
 
 
@@ -30,3 +32,22 @@ def upgrade_run_config(cfg: DictConfig) -> DictConfig:
             if key not in model:
                 model[key] = value
     return cfg
+
+
+def check_model_complete(cfg: DictConfig, path) -> None:
+    """``ConfigError`` naming every ``model.*`` key the run's family takes that its config lacks (after
+    ``upgrade_run_config``): building it would otherwise take the code's default, not the trained value."""
+    from ..errors import ConfigError
+    from ..models.factory import FAMILY_OPTIONS
+    from .builders import INIT_KEYS
+
+    model = cfg.get("model")
+    family = model.get("family") if isinstance(model, DictConfig) else None
+    if family not in FAMILY_OPTIONS:
+        return  # validate_config names a bad family
+    needed = {"family", "backbone", "hidden_sizes", *FAMILY_OPTIONS[family], *(INIT_KEYS if family in _SPIKING else ())}
+    missing = sorted(needed - set(model))
+    if missing:
+        raise ConfigError(f"{path}: model.{', model.'.join(missing)} missing (model.family={family} takes "
+                          f"{', '.join(sorted(needed - {'family'}))}; a run's config.yaml holds every one, so "
+                          "that nothing is built with a default it did not train with)")

@@ -33,9 +33,18 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import ExplorationType, set_exploration_type
 
 from ..errors import ConfigError
-from .checkpoint import CHECKPOINT, FORMAT, CheckpointRefused, load_tensors
+from .checkpoint import (
+    CHECKPOINT,
+    FORMAT,
+    CheckpointRefused,
+    check_finite_weights,
+    check_fits,
+    check_identity,
+    load_error_line,
+    load_tensors,
+)
 from .evaluate import EVAL_SEED_OFFSET
-from .legacy import upgrade_run_config
+from .legacy import check_model_complete, upgrade_run_config
 
 CONFIG = "config.yaml"
 _LABELS = {"maze": ("maze-{}", "task"), "pacman": ("pacman-{}", "layout"), "dmlab": ("dmlab-{}", "level"),
@@ -95,6 +104,7 @@ def read_config(run_dir: Path) -> DictConfig:
     if not isinstance(cfg, DictConfig) or not {"algo", "model", "env", "seed"} <= set(cfg):
         raise ConfigError(f"{path}: not an osfd_torchrl run config (needs algo, model, env and seed)")
     upgrade_run_config(cfg)
+    check_model_complete(cfg, path)
     try:
         validate_config(cfg, device_here=False)  # a run trained on cuda is read on a CPU-only machine too
     except ConfigError as err:
@@ -211,20 +221,21 @@ def load_policy(run_dir: str | Path, *, deterministic: bool = True, device: str 
     cfg = read_config(run_dir)
     _check_env_config(cfg, run_dir / CONFIG)
     state = read_checkpoint(run_dir / CHECKPOINT)
+    check_identity(state, cfg, run_dir / CHECKPOINT, str(run_dir / CONFIG))
+    check_finite_weights(state, run_dir / CHECKPOINT)
     probe = build_env(cfg.env, int(cfg.seed), 1, _continuous(cfg))
     try:
         obs_shape = probe.observation_spec["observation"].shape[probe.batch_dims:]
         learner = make_learner(cfg, probe, device=device)
     finally:
         probe.close()
+    check_fits(learner.loss.state_dict(), state["learner"]["loss"], run_dir / CHECKPOINT, str(run_dir / CONFIG))
     try:
         learner.loss.load_state_dict(state["learner"]["loss"])
         if not deterministic and "explore" in state["learner"] and hasattr(learner, "explore"):
             learner.explore.load_state_dict(state["learner"]["explore"])  # the run's final epsilon
     except (RuntimeError, KeyError, ValueError, TypeError) as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ConfigError(f"{run_dir / CHECKPOINT}: does not fit {run_dir / CONFIG} ({type(err).__name__}: "
-                          f"{first})") from None
+        raise ConfigError(f"{run_dir / CHECKPOINT}: does not fit {run_dir / CONFIG} ({load_error_line(err)})") from None
     if deterministic:
         policy = learner.eval_policy
     else:

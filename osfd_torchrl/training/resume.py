@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..errors import ConfigError
 from .builders import resolve_backbone
-from .legacy import upgrade_run_config
+from .legacy import check_model_complete, upgrade_run_config
 
 MAY_CHANGE = ("total_frames", "logger.progress", "device")
 _ABSENT = object()
@@ -36,7 +36,12 @@ def saved_config(run_dir: Path) -> DictConfig:
         raise ConfigError(f"resume: {path}: {str(err).strip().splitlines()[0]}") from None
     if not isinstance(saved, DictConfig) or not {"algo", "model", "env", "total_frames"} <= set(saved):
         raise ConfigError(f"resume: {path} is not a training config")
-    return upgrade_run_config(saved)
+    upgrade_run_config(saved)
+    try:
+        check_model_complete(saved, path)
+    except ConfigError as err:
+        raise ConfigError(f"resume: {err}") from None
+    return saved
 
 
 def saved_choices(run_dir: Path) -> dict[str, str] | None:

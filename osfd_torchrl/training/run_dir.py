@@ -10,7 +10,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from ..errors import ConfigError
+from ..errors import ConfigError, RunWriteError
 from .faults import pause_point
 
 # what Hydra itself writes into the run directory before the task function runs (its record and the
@@ -68,10 +68,14 @@ def replace_atomically(path: Path, write: Callable[[object], None], *, binary: b
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
     try:
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
+        try:
+            with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as f:
+                write(f)
+                f.flush()
+                os.fsync(f.fileno())
+        except (OSError, RuntimeError) as err:  # a full disk, a file-size limit; torch.save's own RuntimeError
+            raise RunWriteError(f"{path}: could not be written ({_reason(err)}); the previous {path.name}, if "
+                                "any, is unchanged") from None
         if point is not None:
             pause_point(point, frames)
         os.replace(tmp, path)
@@ -79,6 +83,18 @@ def replace_atomically(path: Path, write: Callable[[object], None], *, binary: b
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _reason(err: Exception) -> str:
+    """The system's reason for a failed write in a few words (torch.save's error is a C++ trace whose
+    telling line is ``... file write failed`` / an errno text)."""
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror
+    lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+    if lines and "inline_container" in lines[0]:  # torch.save's writer lost bytes: the OS refused the write
+        return f"the write stopped part-way: a full disk or a file-size limit (torch: {lines[0][:120]})"
+    telling = next((ln for ln in lines if "failed" in ln or "No space" in ln or "too large" in ln), None)
+    return (telling or (lines[0] if lines else type(err).__name__))[:200]
 
 
 def write_text(path: Path, text: str) -> None:
