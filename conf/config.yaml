@@ -40,6 +40,10 @@ resume: null                 # true: continue the run in hydra.run.dir; or a run
 hydra:
   job:
     chdir: false
+  job_logging:
+    handlers:
+      file:
+        delay: true  # train.log opens at its first line: a read-only run directory gets our one-line error
   run:  # resume=<dir>: that directory (osfd_torchrl/train.py registers the osfd_* resolvers)
     dir: ${osfd_run_dir:${resume},outputs/${env.label}/${algo.name}-${model.family}/seed${seed}-${now:%Y%m%d-%H%M%S}}
   output_subdir: ${osfd_hydra_subdir:${resume}}  # .hydra/ for a new run; a resume leaves the run's as it was

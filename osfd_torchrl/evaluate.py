@@ -158,6 +158,11 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # a read-only run directory, a full disk (RunWriteError included)
+        where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+        print(f"error: {where}cannot write the result ({err.strerror or err}); --out DIR writes it elsewhere",
+              file=sys.stderr)
+        return 1
     print(summary(result))
     return 0
 

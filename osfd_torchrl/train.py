@@ -191,7 +191,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Train in ``run_dir``, held exclusively (an OS lock) while it runs; returns the evaluation."""
     validate_config(cfg)  # every value, once, before anything is built or written (ConfigError)
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RunWriteError(f"{run_dir}: cannot be created ({err.strerror or err})") from None
     with RunLock(run_dir):
         return _train(cfg, run_dir)
 

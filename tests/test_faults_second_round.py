@@ -364,3 +364,48 @@ def test_sigkill_at_every_phase_with_the_default_16_boards_resumes_with_the_read
     assert frames(run) == [112, 224, 336, 448, 560, 672]  # every row once, in order
     assert json.loads((run / "eval.json").read_text())["frames"] == 672
     assert not list(run.rglob("*.osfd-tmp"))
+
+
+# ------------------------------------------------------------------ a real full disk, a real read-only file system
+@pytest.fixture
+def small_fs(tmp_path):
+    """A tmpfs of 48 MB mounted at ``tmp_path / "fs"`` (needs the privilege to mount: skipped without it),
+    and a function that remounts it read-only."""
+    where = tmp_path / "fs"
+    where.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=48m", "tmpfs", str(where)], capture_output=True).returncode:
+        pytest.skip("mounting a tmpfs needs privileges this machine does not give")
+    try:
+        yield where, lambda: subprocess.run(["mount", "-o", "remount,ro", str(where)], check=True)
+    finally:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def test_a_read_only_run_directory_is_one_line_for_resume_and_evaluate(small_fs):
+    fs, read_only = small_fs
+    run = fs / "run"
+    train(*BOARDS16, "model=ann", "total_frames=300", f"hydra.run.dir={run}")
+    read_only()
+    proc = train(f"resume={run}", "total_frames=900", check=False)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert proc.stderr.strip().splitlines()[-1].startswith(f"error: {run}: cannot take the run's lock "
+                                                           "(Read-only file system)")
+    proc = evaluate(str(run), check=False)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (f"error: {run / 'evaluate'}: cannot write the result "
+                                                    "(Read-only file system); --out DIR writes it elsewhere")
+
+
+def test_a_disk_that_fills_while_checkpointing_is_one_line_and_the_old_checkpoint_survives(small_fs):
+    fs, _ = small_fs
+    run = fs / "run"
+    train(*BOARDS16, "model=ann", "total_frames=300", "checkpoint.interval=112", f"hydra.run.dir={run}")
+    old = (run / "checkpoint.pt").read_bytes()
+    ballast = fs / "ballast"
+    free = __import__("shutil").disk_usage(fs).free
+    ballast.write_bytes(b"\0" * max(free - len(old) // 2, 0))  # room for half a checkpoint
+    proc = train(f"resume={run}", "total_frames=900", "checkpoint.replay_buffer=false", check=False)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: ") and "could not be written" in last and "is unchanged" in last, last
+    assert (run / "checkpoint.pt").read_bytes() == old and not list(run.glob(".*.osfd-tmp"))

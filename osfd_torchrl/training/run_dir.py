@@ -39,6 +39,9 @@ class RunLock:
         except Timeout:
             raise ConfigError(f"{self.run_dir} is in use by another run (its lock is held); one run directory, "
                               "one run at a time") from None
+        except OSError as err:  # a read-only file system, no permission: the run could write nothing there
+            raise RunWriteError(f"{self.run_dir}: cannot take the run's lock ({err.strerror or err}): a run "
+                                "directory must be writable") from None
         return self
 
     def __exit__(self, *exc) -> None:
