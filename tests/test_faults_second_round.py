@@ -19,20 +19,21 @@ BOARDS16 = ["env=u_shape", "total_frames=600", "checkpoint.interval=200", "logge
             "algo.init_random_frames=50", "algo.batch_size=16"]
 
 
-def train(*args, check=True) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, "-m", "osfd_torchrl.train", *args], cwd=ROOT, capture_output=True,
+def _cli(module: str, *args, check=True) -> subprocess.CompletedProcess:
+    """``python -m osfd_torchrl.<module> ARGS`` as a user runs it; ``check``: a non-zero exit fails the test."""
+    proc = subprocess.run([sys.executable, "-m", f"osfd_torchrl.{module}", *args], cwd=ROOT, capture_output=True,
                           text=True, timeout=300)
     if check and proc.returncode != 0:
         raise AssertionError(proc.stderr[-3000:])
     return proc
+
+
+def train(*args, check=True) -> subprocess.CompletedProcess:
+    return _cli("train", *args, check=check)
 
 
 def evaluate(*args, check=True) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, "-m", "osfd_torchrl.evaluate", *args], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
-    if check and proc.returncode != 0:
-        raise AssertionError(proc.stderr[-3000:])
-    return proc
+    return _cli("evaluate", *args, check=check)
 
 
 @pytest.fixture(scope="module")

@@ -87,10 +87,8 @@ def trajectory_activity(core: LIFCore, observations: torch.Tensor) -> list[dict[
     from tensordict import TensorDict
 
     if not core.state_keys:  # stateless (snn, qann): every step is fresh
-        steps = TensorDict({"observation": observations, IS_INIT: torch.ones(len(observations), 1, dtype=torch.bool)},
-                           [len(observations)])
-        return layer_activity(core, steps.rename_key_("observation", core.in_key) if core.in_key != "observation"
-                              else steps)
+        fresh = torch.ones(len(observations), 1, dtype=torch.bool)
+        return layer_activity(core, TensorDict({core.in_key: observations, IS_INIT: fresh}, [len(observations)]))
     state = {k: torch.zeros(1, *core._state_shapes[k], dtype=core._param_dtype) for k in core.state_keys}
     steps = []
     for t, obs in enumerate(observations):
