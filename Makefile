@@ -21,14 +21,14 @@ TORCH_PIN ?= torch==2.13.0
 NORSE_PIN ?= norse==1.1.0
 STAMP := .installed$(subst /,_,$(PYTHON))
 
-.PHONY: install gl train test test-reference test-all lint bench reproduce clean
+.PHONY: install gl train test test-reference test-wheel test-all lint bench reproduce clean
 
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
 
 $(STAMP): pyproject.toml | $(PYTHON)
 	$(PYTHON) -c "import torch" 2>/dev/null || $(PYTHON) -m pip install --quiet "$(TORCH_PIN)"
-	$(PYTHON) -m pip install --quiet -e ".[dev,nir]"
+	$(PYTHON) -m pip install --quiet -e ".[all,dev]"
 	$(PYTHON) -m pip install --quiet --no-deps "$(NORSE_PIN)"
 	touch $@
 
@@ -47,12 +47,15 @@ TEST_WORKERS ?= 2
 test: install
 	$(PYTHON) -m pytest -q -n $(TEST_WORKERS)
 
-# The reference path (no C++ kernel) on the suites that exercise the core: what runs on a machine
-# without a compiler, and the definition the kernel is tested against.
-REFERENCE_TESTS ?= tests/test_core.py tests/test_spiking.py tests/test_backend.py tests/test_energy.py \
-	tests/test_torchrl_integration.py tests/test_sarsa.py tests/test_examples.py
+# The reference path (no C++ kernel) on the suites that exercise the core (marked `core`): what runs on a
+# machine without a compiler, and the definition the kernel is tested against.
 test-reference: install
-	OSFD_FUSED=0 $(PYTHON) -m pytest -q $(REFERENCE_TESTS)
+	OSFD_FUSED=0 $(PYTHON) -m pytest -q -m "core and not slow"
+
+# The package as a user installs it: a wheel in a fresh venv with the core dependencies alone (then the
+# maze extra), used from outside the checkout (tests/test_wheel.py; about two minutes of pip).
+test-wheel: install
+	TORCH_PIN="$(TORCH_PIN)" $(PYTHON) -m pytest -q -m slow tests/test_wheel.py
 
 test-all: install
 	$(PYTHON) -m pytest -q -n $(TEST_WORKERS) -m "slow or not slow"
@@ -69,9 +72,9 @@ bench: install
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
 
-# The reproduction study, second edition, run in parts: each call runs the runs not yet committed under
-# benchmarks/results/reproduction/runs/ (REPRO_HOURS at most; no run starts after it), then rebuilds the report
+# The reproduction study (study/README.md), run in parts: each call runs the runs not yet committed under
+# study/results/reproduction/runs/ (REPRO_HOURS at most; no run starts after it), then rebuilds the report
 # there from every committed run. REPRO_ARGS passes more options, e.g. REPRO_ARGS="--only maze_dqn".
 REPRO_HOURS ?= 2
 reproduce: install
-	$(PYTHON) benchmarks/reproduce.py --max-hours $(REPRO_HOURS) $(REPRO_ARGS)
+	$(PYTHON) study/reproduce.py --max-hours $(REPRO_HOURS) $(REPRO_ARGS)

@@ -36,6 +36,7 @@ import torch
 from bench_acting import LABELS, lively_models, step_cases  # benchmarks/ is on the path as a script
 
 from osfd_torchrl import FAMILIES
+from osfd_torchrl.training.config import compose_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,13 +81,6 @@ def step_benchmark(args, device: torch.device) -> dict[tuple[str, int, str], flo
         print(f"{LABELS.get(fam, fam):<12}" + "".join(f"{best[(fam, b, 'acting')]:>13.1f}"
                                                       f"{best[(fam, b, 'training')]:>14.1f}" for b in args.batches))
     return best
-
-
-def compose_config(*overrides: str):
-    from hydra import compose, initialize_config_dir
-
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose("config", overrides=list(overrides))
 
 
 JOBS = {

@@ -38,27 +38,24 @@ from __future__ import annotations
 import argparse
 import copy
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from bench_training import loop_rate  # the training loop's frames/s (benchmarks/ is on the path as a script)
-from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 
 from osfd_torchrl.algorithms.optim import make_adam
 from osfd_torchrl.modules import LIFCore
-from osfd_torchrl.train import make_learner
 from osfd_torchrl.training.builders import build_env, build_model
+from osfd_torchrl.training.config import compose_config
+from osfd_torchrl.training.learner import make_learner
 
-CONF = str(Path(__file__).parents[1] / "conf")
 ENVS = {"maze": "u_shape", "pacman": "mediumClassic"}
 
 
 def cfg_of(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=["logger.progress=false", *overrides])
+    return compose_config("logger.progress=false", *overrides)
 
 
 def best_us(fn, budget: float = 0.3, rounds: int = 5) -> float:

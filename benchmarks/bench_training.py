@@ -19,22 +19,19 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
 
 from osfd_torchrl.algorithms.q_learning import cast_state
 from osfd_torchrl.models import FAMILIES
-from osfd_torchrl.train import make_collector, make_learner
 from osfd_torchrl.training.builders import build_env
-
-CONF = str(Path(__file__).parents[1] / "conf")
+from osfd_torchrl.training.collectors import make_collector
+from osfd_torchrl.training.config import compose_config
+from osfd_torchrl.training.learner import make_learner
 
 
 def cfg_of(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_config(*overrides)
 
 
 def loop_rate(cfg, frames: int, warmup: int) -> float:

@@ -27,6 +27,8 @@ from pathlib import Path
 
 from .cli import OneLineParser, checked, positive_int
 from .errors import ConfigError
+from .extras import MissingExtra, require_extra
+from .training.video import EpisodeRecorder, VideoUnavailable
 
 
 class _Parser(OneLineParser):
@@ -111,8 +113,7 @@ def run(args: argparse.Namespace) -> dict:
     torch.manual_seed(seed)  # only a stochastic policy draws from it
     recorder = contextlib.nullcontext()
     if args.video:
-        from .report.video import EpisodeRecorder, VideoUnavailable
-
+        require_extra("video", "--video")  # MissingExtra: one line naming the extra
         video_dir = out / name
         try:
             recorder = EpisodeRecorder(env, policy, video_dir, fmt=args.video_format, fps=args.fps, base=out)
@@ -155,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_intermixed_args(argv)
     try:
         result = run(args)
-    except ConfigError as err:
+    except (ConfigError, MissingExtra) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except OSError as err:  # a read-only run directory, a full disk (RunWriteError included)

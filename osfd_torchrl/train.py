@@ -28,7 +28,10 @@ checkpoint loads with ``weights_only=True`` (``training/checkpoint.py``).
 from __future__ import annotations
 
 import json
+import os
 import random
+import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -36,22 +39,30 @@ from pathlib import Path
 import hydra
 import numpy as np
 import torch
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
-from torchrl.collectors import Collector, MultiSyncCollector
-from torchrl.data import Bounded, OneHot
+from tqdm import tqdm
 
-from .algorithms import make_ppo_learner, make_q_learner
 from .errors import ConfigError, Interrupted, NonFiniteError, RunWriteError
-from .models.firing_init import init_network
-from .modules import IS_INIT
+from .extras import MissingExtra
 from .modules.diagnostics import find_cores, spiking_stats
-from .training.builders import build_env, build_model, env_factory, resolve_backbone, resolve_device
-from .training.checkpoint import CHECKPOINT, load_checkpoint, model_identity, save_checkpoint
+from .training.builders import build_env, resolve_backbone, resolve_device
+from .training.checkpoint import (
+    CHECKPOINT,
+    CheckpointRefused,
+    load_checkpoint,
+    load_tensors,
+    model_identity,
+    save_checkpoint,
+)
+from .training.collectors import collector_envs, make_collector
 from .training.evaluate import CURVE_SEED_OFFSET, EVAL_SEED_OFFSET, evaluate, metered_evaluation, video_recorder
 from .training.faults import pause_point
+from .training.learner import init_observations, make_learner
 from .training.metrics import CURVE_COLUMNS, MetricsCSV, plot_learning_curve, truncate_logger_files
 from .training.resume import check_same_config, resumed_config
 from .training.run_dir import RunLock, check_fresh, remove_stale_temps, write_text, write_torch
+from .training.schedule import Every
 from .training.validate import validate_config
 
 
@@ -68,97 +79,8 @@ OmegaConf.register_new_resolver("osfd_run_dir", lambda resume, default: _resume_
 OmegaConf.register_new_resolver("osfd_hydra_subdir", lambda resume: None if resume else ".hydra", replace=True)
 
 
-INIT_SEED_OFFSET = 30_000  # the env whose random-policy observations model.init reads: the run's seed + this
-INIT_STEPS = 256
-
-
-def init_observations(cfg: DictConfig) -> torch.Tensor | None:
-    """``INIT_STEPS`` observations of a random policy on a fresh env (the run's seed + ``INIT_SEED_OFFSET``):
-    what ``model.init=firing`` calibrates each spiking layer on, and the silent-layer check reads. None for
-    a model without LIF layers. The global RNGs are put back, so the run trains as it would without them."""
-    if cfg.model.family in ("ann", "drqn"):
-        return None
-    np_state, py_state = np.random.get_state(), random.getstate()
-    with torch.random.fork_rng(devices=[]):
-        env = build_env(cfg.env, cfg.seed + INIT_SEED_OFFSET, 1, bool(cfg.algo.get("continuous", False)))
-        data = env.rollout(INIT_STEPS, break_when_any_done=False)
-        obs = data["observation"].reshape(-1, *env.observation_spec["observation"].shape[env.batch_dims:])
-        env.close()
-    np.random.set_state(np_state)
-    random.setstate(py_state)
-    return obs.float()
-
-
-def _init(cfg: DictConfig, net, observations: torch.Tensor | None, name: str):
-    """``model.init`` on a freshly built network (a loaded or resumed one keeps its weights)."""
-    if observations is not None:
-        for line in init_network(net, observations, cfg.model.get("init", "default"),
-                                 float(cfg.model.get("init_rate", 0.1)), name):
-            print(f"warning: {line}", file=sys.stderr)
-    return net
-
-
-def make_learner(cfg: DictConfig, env, device: torch.device | str | None = None,
-                 init_obs: torch.Tensor | None = None):
-    """Networks and the TorchRL learner for ``cfg.algo`` on ``env``'s specs, on ``device`` (default
-    ``cfg.device``: the networks, the target networks, the losses and the replay storage). ``init_obs``
-    (``init_observations``): a fresh run's networks get ``model.init`` on them, and a warning per silent layer."""
-    resolve_backbone(cfg)  # model.backbone=auto: the env's choice (train() resolves it before saving the config)
-    device = resolve_device(cfg) if device is None else torch.device(device)
-    check_finite = bool(cfg.get("check_finite", True))  # NaN/inf guard on batches, losses, gradient norms
-    obs_shape = env.observation_spec["observation"].shape[env.batch_dims:]
-    spec = env.action_spec_unbatched
-    family = cfg.model.family
-    if cfg.algo.name == "ppo":
-        continuous = isinstance(spec, Bounded) and not isinstance(spec, OneHot)
-        n_out = 2 * spec.shape[-1] if continuous else spec.shape[-1]
-        actor = _init(cfg, build_model(cfg.model, obs_shape, n_out, out_key="params" if continuous else "logits",
-                                       state_prefix="actor"), init_obs, "actor")
-        critic = _init(cfg, build_model(cfg.model, obs_shape, 1, out_key="state_value", state_prefix="critic"),
-                       init_obs, "critic")
-        return make_ppo_learner(cfg.algo, actor, critic, spec, continuous, family, check_finite=check_finite,
-                                device=device)
-    if not isinstance(spec, OneHot):
-        raise ConfigError(f"algo={cfg.algo.name} needs a discrete action space; env {cfg.env.label} has "
-                          f"{type(spec).__name__} actions (use algo=ppo)")
-    net = _init(cfg, build_model(cfg.model, obs_shape, spec.shape[-1]), init_obs, "Q-network")
-    state_keys = [k for k in net.in_keys if k not in ("observation", IS_INIT)]  # LIF or LSTM state
-    return make_q_learner(cfg.algo, net, spec, state_keys, family, check_finite=check_finite, device=device)
-
-
-def collector_envs(cfg: DictConfig) -> int:
-    """Envs (boards) one collector steps together: ``algo.num_envs`` under PPO, else ``collector.num_envs``."""
-    return int(cfg.algo.num_envs) if cfg.algo.name == "ppo" else int(cfg.collector.num_envs)
-
-
-def make_collector(cfg: DictConfig, policy, remaining: int, env=None):
-    """``collector.num_envs`` envs, ``collector.frames_per_batch`` frames a batch (rounded up to a whole
-    number of steps of all envs, as the collector would, without its warning); under algo=ppo the batch is
-    ``[algo.num_envs, algo.rollout_len]`` (conf/algo/ppo.yaml points the collector's keys at it, and
-    ``validate_config`` refuses a collector value that disagrees). ``env``: the env to collect from,
-    built with ``collector_envs(cfg)`` boards (default: built here; ignored with ``collector.workers`` > 1).
-    The envs step on the CPU; the policy acts on ``cfg.device`` and the batches are stored there (on the
-    CPU the collector keeps its defaults: naming the device adds tensordict casts to every step)."""
-    device = resolve_device(cfg)
-    devices = {} if device.type == "cpu" else {"env_device": "cpu", "policy_device": device, "storing_device": device}
-    ppo = cfg.algo.name == "ppo"
-    num_envs = collector_envs(cfg)
-    continuous = bool(cfg.algo.get("continuous", False))
-    if ppo:
-        frames_per_batch = num_envs * cfg.algo.rollout_len
-    else:
-        frames_per_batch = -(-int(cfg.collector.frames_per_batch) // num_envs) * num_envs
-    workers = int(cfg.collector.workers)
-    if workers > 1:
-        fns = [env_factory(cfg.env, cfg.seed + 1000 * i, num_envs, continuous) for i in range(workers)]
-        return MultiSyncCollector(fns, policy, frames_per_batch=frames_per_batch * workers, total_frames=remaining,
-                                  auto_register_policy_transforms=True, **devices)
-    env = build_env(cfg.env, cfg.seed, num_envs, continuous) if env is None else env
-    return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=remaining,
-                     auto_register_policy_transforms=True, **devices)
-
-
 def make_logger(cfg: DictConfig, run_dir: Path):
+    # here, not at the top: the tensorboard and wandb loggers' modules are optional (their own extras)
     from torchrl.record.loggers import CSVLogger, TensorboardLogger, WandbLogger
 
     name = f"{cfg.algo.name}-{cfg.model.family}-{cfg.env.label}-seed{cfg.seed}"
@@ -201,8 +123,6 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
 def machine_memory() -> int:
     """This machine's physical memory in bytes (0 where the system does not say)."""
-    import os
-
     try:
         return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
     except (AttributeError, ValueError, OSError):
@@ -316,10 +236,9 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     learner = make_learner(cfg, env, init_obs=None if cfg.resume else init_observations(cfg))
     check_replay_fits(cfg, learner, env)
     counters = restore_or_start(cfg, run_dir, learner, saved)
-    cores = find_cores(learner.policy)
-    prefixes = ["actor_", "critic_"] if cfg.algo.name == "ppo" else [""]
+    cores = list(zip(find_cores(learner.policy), learner.core_prefixes))  # (core, its metrics prefix)
     extra = []
-    for core, prefix in zip(cores, prefixes):
+    for core, prefix in cores:
         for i in range(len(core.synapses)):
             extra += [f"{prefix}rate_l{i}", f"{prefix}tau_l{i}"]
     metrics = MetricsCSV(run_dir / "metrics.csv", extra)
@@ -341,19 +260,15 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
     total = int(cfg.total_frames)
     collector = make_collector(cfg, learner.policy, max(total - counters["frames"], 1),
                                env=None if workers > 1 else env)
-    from tqdm import tqdm
-
     bar = tqdm(total=total, initial=counters["frames"], disable=not cfg.logger.progress, unit="frame",
                desc=f"{cfg.algo.name}/{cfg.model.family}/{cfg.env.label}")
     window = {"returns": [], "lengths": [], "success": [], "loss": [], "epsilon": [], "entropy": [],
               "clip_fraction": []}
-    next_log = (counters["frames"] // cfg.logger.log_interval + 1) * cfg.logger.log_interval
-    next_ckpt = (counters["frames"] // cfg.checkpoint.interval + 1) * cfg.checkpoint.interval \
-        if cfg.checkpoint.interval else None
+    log_due = Every(cfg.logger.log_interval, counters["frames"])
+    checkpoint_due = Every(cfg.checkpoint.interval, counters["frames"])  # 0: only at the end
+    curve_due = Every(curve_every, counters["frames"])  # 0: no curve
     start = time.time() - counters["wall_time"]
-    next_curve = None
     if curve is not None:
-        next_curve = (counters["frames"] // curve_every + 1) * curve_every
         if counters["frames"] == 0:  # the untrained policy: where every curve starts
             curve.write(curve_evaluation(cfg, learner, counters))
             start = time.time()
@@ -373,10 +288,10 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
                 window[k].append(out[k])
         collector.update_policy_weights_()
         bar.update(data.numel())
-        if counters["frames"] >= next_log or counters["frames"] >= total:
+        if log_due.due(counters["frames"], force=counters["frames"] >= total):
             counters["wall_time"] = time.time() - start
             row = metrics_row(counters, learner.updates, window, data)
-            for core, prefix in zip(cores, prefixes):
+            for core, prefix in cores:
                 row.update(spiking_stats(core, data, prefix))
                 snapshots.setdefault(counters["frames"], {}).update(membrane_snapshot(core, data, prefix))
             metrics.write(row)
@@ -386,18 +301,15 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
             if "return_mean" in row:
                 bar.set_postfix(ret=f"{row['return_mean']:.3g}", succ=f"{row.get('success_rate', float('nan')):.2f}")
             window = {k: [] for k in window}
-            next_log += cfg.logger.log_interval
-        if next_curve is not None and counters["frames"] >= next_curve:
+        if curve_due.due(counters["frames"]):
             counters["wall_time"] = time.time() - start
             began = time.time()
             curve.write(curve_evaluation(cfg, learner, counters))
             start += time.time() - began  # the training's wall time leaves the evaluation out
-            next_curve += curve_every
-        if next_ckpt is not None and counters["frames"] >= next_ckpt:
+        if checkpoint_due.due(counters["frames"]):
             counters["wall_time"] = time.time() - start
             save_checkpoint(run_dir, learner, counters, replay=bool(cfg.checkpoint.replay_buffer),
                             identity=model_identity(cfg))
-            next_ckpt += cfg.checkpoint.interval
     bar.close()
     collector.shutdown()
     counters["wall_time"] = time.time() - start
@@ -409,8 +321,11 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
 
     result = final_evaluation(cfg, learner, counters, run_dir)
     write_text(run_dir / "eval.json", json.dumps(result, indent=2))
-    plot_learning_curve(run_dir / "metrics.csv", run_dir / "learning_curve.png",
-                        f"{cfg.algo.name} / {cfg.model.family} / {cfg.env.label} / seed {cfg.seed}")
+    try:
+        plot_learning_curve(run_dir / "metrics.csv", run_dir / "learning_curve.png",
+                            f"{cfg.algo.name} / {cfg.model.family} / {cfg.env.label} / seed {cfg.seed}")
+    except MissingExtra as err:  # the run is complete without its picture
+        print(f"warning: not drawn: {err}", file=sys.stderr)
     succ = f", success {result['success_rate']:.0%}" if "success_rate" in result else ""
     print(f"{cfg.algo.name}/{cfg.model.family} on {cfg.env.label} seed {cfg.seed}: {counters['frames']} frames in "
           f"{counters['wall_time']:.0f}s; eval over {result['episodes']} episodes: return {result['mean']:.3f} "
@@ -421,8 +336,6 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
 def run_info(cfg: DictConfig) -> dict:
     """The package commit, the command that re-runs this run alone and its config-group choices (which
     a resume checks a group override such as ``model=ann`` against)."""
-    import subprocess
-
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
                                 cwd=Path(__file__).parent).stdout.strip() or None
@@ -430,7 +343,8 @@ def run_info(cfg: DictConfig) -> dict:
         commit = None
     try:
         overrides, choices = hydra_overrides()
-        overrides = [o for o in overrides if not o.startswith(("hydra.", "resume"))]
+        overrides = [o for o in overrides if o.startswith("hydra.searchpath=")
+                     or not o.startswith(("hydra.", "resume"))]
     except ValueError:  # composed without @hydra.main (tests, notebooks)
         overrides = [f"algo={cfg.algo.name}", f"model={cfg.model.family}", f"seed={cfg.seed}"]
         choices = None
@@ -439,19 +353,18 @@ def run_info(cfg: DictConfig) -> dict:
 
 
 def hydra_overrides() -> tuple[list[str], dict[str, str]]:
-    """The command line's overrides and the options of the project's config groups (algo, model, env)."""
-    from hydra.core.hydra_config import HydraConfig
-
+    """The command line's overrides (with a ``hydra.searchpath`` one, first) and the options of the project's
+    config groups (algo, model, env)."""
     hc = HydraConfig.get()
     choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
-    return list(hc.overrides.task), choices
+    # a search path is part of what the run is (configs outside the package): the command keeps it
+    search = [o for o in hc.overrides.hydra if o.startswith("hydra.searchpath=")]
+    return [*search, *hc.overrides.task], choices
 
 
 def run_directory(cfg: DictConfig) -> Path:
     if _resume_path(cfg.resume):
         return Path(_resume_path(cfg.resume))
-    from hydra.core.hydra_config import HydraConfig
-
     return Path(HydraConfig.get().runtime.output_dir)
 
 
@@ -461,8 +374,6 @@ def _on_sigterm(signum, frame):
 
 def resume_hint(run_dir: Path) -> str:
     """Where a stopped run goes on from: the command, and its last checkpoint's frame (read, not trusted)."""
-    from .training.checkpoint import CheckpointRefused, load_tensors
-
     cmd = f"python -m osfd_torchrl.train resume={run_dir}"
     try:
         frames = int(load_tensors(run_dir / CHECKPOINT)["counters"]["frames"])
@@ -471,10 +382,8 @@ def resume_hint(run_dir: Path) -> str:
     return f"resume with `{cmd}` (from its checkpoint at frame {frames})"
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+@hydra.main(version_base="1.3", config_path="conf", config_name="config")
 def main(cfg: DictConfig) -> float | None:
-    import signal
-
     previous = signal.signal(signal.SIGTERM, _on_sigterm)  # a cluster's stop ends the run as Ctrl-C does
     run_dir = None
     try:

@@ -23,6 +23,8 @@ from osfd_torchrl.modules.td_access import fast_get, fast_set
 from osfd_torchrl.spiking import LIFParameters
 from osfd_torchrl.spiking import backend as B
 
+pytestmark = pytest.mark.core
+
 SPIKING = [("qann", {}), ("snn", {"time_steps": 2}), ("osfd_fixed", {}), ("osfd", {})]
 
 

@@ -8,17 +8,16 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs import Transform
 
 from osfd_torchrl.algorithms.finite import check_batch, check_grad_norm, check_loss
 from osfd_torchrl.errors import ConfigError, NonFiniteError
+from osfd_torchrl.training.config import CONFIG_DIR, compose_config
 from osfd_torchrl.training.validate import validate_config
 
 ROOT = Path(__file__).parents[1]
-CONF = str(ROOT / "conf")
 TINY = ["env=cartpole", "model.hidden_sizes=[8]", "eval.episodes=1", "logger.progress=false",
         "logger.log_interval=50", "checkpoint.interval=0", "collector.frames_per_batch=50"]
 Q_TINY = ["algo.init_random_frames=0", "algo.batch_size=16"]
@@ -26,8 +25,7 @@ PPO_TINY = ["algo.num_envs=2", "algo.rollout_len=25", "algo.epochs=1"]
 
 
 def cfg_of(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_config(*overrides)
 
 
 # ---------------------------------------------------------------- every shipped config is valid
@@ -168,7 +166,7 @@ def test_ppo_sets_the_collector_keys_from_its_own_and_refuses_others():
 
 
 def test_a_ppo_batch_is_num_envs_by_rollout_len():
-    from osfd_torchrl.train import make_collector
+    from osfd_torchrl.training.collectors import make_collector
 
     cfg = cfg_of("algo=ppo", "env=cartpole", "algo.num_envs=2", "algo.rollout_len=5")
     validate_config(cfg)
@@ -201,10 +199,10 @@ def test_each_model_composes_to_the_same_values_as_before_the_shared_lif_file(fa
 
 
 def test_the_spiking_families_take_their_shared_defaults_from_one_file():
-    shared = OmegaConf.load(ROOT / "conf" / "model" / "_lif.yaml")
+    shared = OmegaConf.load(CONFIG_DIR / "model" / "_lif.yaml")
     assert {k: v for k, v in OmegaConf.to_container(shared).items() if k != "family"} == SHARED
     for family in ("qann", "snn", "osfd_fixed", "osfd"):
-        own = OmegaConf.load(ROOT / "conf" / "model" / f"{family}.yaml")
+        own = OmegaConf.load(CONFIG_DIR / "model" / f"{family}.yaml")
         assert list(own.defaults) == ["_lif", "_self_"] and not set(own) & set(SHARED), family
     assert cfg_of("model=osfd", "model.threshold=0.5").model.threshold == 0.5  # overrides still reach them
 
@@ -258,8 +256,9 @@ def test_a_nan_loss_or_gradient_norm_is_named_with_its_update():
 
 
 def _learner_and_batch(algo, *overrides):
-    from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.collectors import make_collector
+    from osfd_torchrl.training.learner import make_learner
 
     cfg = cfg_of(*TINY, f"algo={algo}", *(PPO_TINY if algo == "ppo" else Q_TINY), *overrides)
     learner = make_learner(cfg, build_env(cfg.env, 0))

@@ -8,6 +8,9 @@ from torchrl.envs import Compose, InitTracker
 from torchrl.modules import set_recurrent_mode
 
 from osfd_torchrl import FAMILIES, LIFCore, make_model
+from osfd_torchrl.training.config import CONFIG_DIR, compose_config
+
+pytestmark = pytest.mark.core
 
 
 def _td(core, batch, init=False, fill=0.0):
@@ -241,17 +244,13 @@ def test_recurrent_mode_without_a_time_dim_is_an_error():
 
 
 def test_every_model_config_builds_its_family():
-    import pathlib
 
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    conf = pathlib.Path(__file__).parents[1] / "conf"
-    for path in sorted(conf.joinpath("model").glob("[!_]*.yaml")):  # _lif.yaml: the shared defaults, no family
-        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-            cfg = OmegaConf.to_container(compose("config", overrides=[f"model={path.stem}"]).model)
+    for path in sorted(CONFIG_DIR.joinpath("model").glob("[!_]*.yaml")):  # _lif.yaml: the shared defaults, no family
+        cfg = OmegaConf.to_container(compose_config(f"model={path.stem}").model)
         family, backbone, hidden = cfg.pop("family"), cfg.pop("backbone"), cfg.pop("hidden_sizes")
-        for key in ("init", "init_rate"):  # applied to the built network by train.make_learner
+        for key in ("init", "init_rate"):  # applied to the built network by training.learner.make_learner
             cfg.pop(key, None)
         assert backbone == "auto"  # the env's choice (training.builders.resolve_backbone): mlp for vectors
         model = make_model(family, (OBS,), 2, backbone="mlp", hidden_sizes=hidden, **cfg)

@@ -1,28 +1,26 @@
 """LeanDQNLoss computes what TorchRL's DQNLoss computes: loss, td_error and every gradient."""
 
-from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from tensordict.nn import TensorDictSequential
 from torchrl.modules import QValueModule
 from torchrl.objectives import DQNLoss
 
 from osfd_torchrl.algorithms.dqn_loss import LeanDQNLoss
-from osfd_torchrl.train import make_collector, make_learner
 from osfd_torchrl.training.builders import build_env
+from osfd_torchrl.training.collectors import make_collector
+from osfd_torchrl.training.config import compose_config
+from osfd_torchrl.training.learner import make_learner
 
-CONF = str(Path(__file__).parents[1] / "conf")
 CASES = [("ann", "dqn", "single"), ("osfd", "ddqn", "single"), ("osfd", "dqn", "single"),
          ("snn", "ddqn", "single"), ("drqn", "ddqn", "slices"), ("osfd", "ddqn", "slices")]
 
 
 def _learner_and_sample(model: str, algo: str, replay: str):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose("config", overrides=["logger.progress=false", "env=u_shape", f"algo={algo}", f"model={model}",
-                                           "model.hidden_sizes=[32,32]", f"algo.replay.mode={replay}",
-                                           "algo.replay.slice_len=4", "algo.replay.burn_in=1"])
+    cfg = compose_config("logger.progress=false", "env=u_shape", f"algo={algo}", f"model={model}",
+                         "model.hidden_sizes=[32,32]", f"algo.replay.mode={replay}",
+                         "algo.replay.slice_len=4", "algo.replay.burn_in=1")
     torch.manual_seed(0)
     learner = make_learner(cfg, build_env(cfg.env, 0, 1))
     collector = make_collector(cfg, learner.policy, 200)

@@ -5,11 +5,9 @@ gradients, the primer, old checkpoints, input errors, and a short DQN training t
 import contextlib
 import copy
 import warnings
-from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torch import nn
@@ -19,6 +17,7 @@ from torchrl.modules.utils import get_primers_from_module
 
 from osfd_torchrl import make_model
 from osfd_torchrl.models.recurrent import LeanLSTMModule
+from osfd_torchrl.training.config import compose_config
 
 IN, H = 7, 9
 KEYS = {"in_keys": ["e", "h", "c", "is_init"], "out_keys": ["f", ("next", "h"), ("next", "c")]}
@@ -285,12 +284,10 @@ def test_unsupported_lstms_are_refused():
 def test_drqn_dqn_trains_a_few_hundred_frames(tmp_path):
     from osfd_torchrl.train import train
 
-    conf = str(Path(__file__).parents[1] / "conf")
-    with initialize_config_dir(config_dir=conf, version_base="1.3"):
-        cfg = compose("config", overrides=[
-            "algo=dqn", "model=drqn", "env=cartpole", "total_frames=200", "model.hidden_sizes=[32,32]",
-            "eval.episodes=1", "logger.progress=false", "logger.log_interval=100", "checkpoint.interval=0",
-            "collector.frames_per_batch=50", "algo.init_random_frames=50", "algo.batch_size=16"])
+    cfg = compose_config(
+        "algo=dqn", "model=drqn", "env=cartpole", "total_frames=200", "model.hidden_sizes=[32,32]",
+        "eval.episodes=1", "logger.progress=false", "logger.log_interval=100", "checkpoint.interval=0",
+        "collector.frames_per_batch=50", "algo.init_random_frames=50", "algo.batch_size=16")
     result = train(cfg, tmp_path)
     assert len(result["returns"]) == 1 and (tmp_path / "checkpoint.pt").exists()
     # its weights load back into a drqn model
@@ -298,3 +295,11 @@ def test_drqn_dqn_trains_a_few_hundred_frames(tmp_path):
     prefix = "value_network_params.module.0."  # the Q-network inside TensorDictSequential(net, QValueModule)
     model = make_model("drqn", (4,), 2, hidden_sizes=(32, 32))
     model.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}, strict=True)
+
+
+def test_drqn_with_one_hidden_size_feeds_the_observation_straight_to_the_lstm():
+    net = make_model("drqn", (8,), 3, backbone="mlp", hidden_sizes=[16])  # no encoder layer before the LSTM
+    td = TensorDict({"observation": torch.randn(4, 8), "is_init": torch.ones(4, 1, dtype=torch.bool),
+                     "lstm_h": torch.zeros(4, 1, 16), "lstm_c": torch.zeros(4, 1, 16)}, [4])
+    out = net(td)
+    assert out["action_value"].shape == (4, 3) and out["next", "lstm_h"].shape[-1] == 16

@@ -2,14 +2,18 @@
 claims, on small planted run directories."""
 
 import json
+import sys
+from pathlib import Path
 
 import pytest
 from test_report import make_run
 
+sys.path.insert(0, str(Path(__file__).parents[1] / "study"))
+from paper import comparison_markdown, write_comparison  # noqa: E402
+
 from osfd_torchrl.report import ReportError, load_run, scan_runs, write_report
 from osfd_torchrl.report.collect import find_random, find_runs, load_random
 from osfd_torchrl.report.efficiency import auc, late_training, pacman_threshold, reaches, thresholds
-from osfd_torchrl.report.paper import comparison_markdown, write_comparison
 
 PACMAN = {"kind": "pacman", "layout": "mediumClassic", "label": "pacman-mediumClassic", "noise": 0.0}
 

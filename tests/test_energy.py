@@ -10,6 +10,8 @@ from osfd_torchrl.models import FAMILIES, make_model
 from osfd_torchrl.modules import LIFCore
 from osfd_torchrl.spiking import LIFParameters
 
+pytestmark = pytest.mark.core
+
 
 def _td(model, n, shape):
     td = TensorDict({"observation": torch.rand(n, *shape), "is_init": torch.ones(n, 1, dtype=torch.bool)}, [n])

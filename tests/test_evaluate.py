@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from hydra import compose, initialize_config_dir
 
 from osfd_torchrl.errors import ConfigError
+from osfd_torchrl.training.config import compose_config
 
-CONF = str(Path(__file__).parents[1] / "conf")
 FAST = ["model.hidden_sizes=[32,32]", "logger.progress=false", "logger.log_interval=100", "checkpoint.interval=0",
         "collector.frames_per_batch=50", "eval.episodes=2"]
 RUNS = {  # a spiking Q-network on the maze (with the training's own videos) and a spiking PPO actor on Pac-Man
@@ -26,8 +25,7 @@ RUNS = {  # a spiking Q-network on the maze (with the training's own videos) and
 
 
 def cfg_of(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_config(*overrides)
 
 
 @pytest.fixture(scope="module")
@@ -342,8 +340,8 @@ def test_dmlab_episodes_are_first_person_videos(tmp_path):
     from torchrl.modules import QValueModule
 
     from osfd_torchrl import make_model
-    from osfd_torchrl.report.video import EpisodeRecorder
     from osfd_torchrl.training.evaluate import evaluate
+    from osfd_torchrl.training.video import EpisodeRecorder
 
     spec = env.action_spec
     net = make_model("osfd", env.observation_spec["observation"].shape, spec.shape[-1], backbone="image",
@@ -361,7 +359,7 @@ def test_dmlab_episodes_are_first_person_videos(tmp_path):
 
 def test_an_env_without_frames_is_named():
     from osfd_torchrl.envs import make_env
-    from osfd_torchrl.report.video import VideoUnavailable, frame_source
+    from osfd_torchrl.training.video import VideoUnavailable, frame_source
 
     with pytest.raises(VideoUnavailable, match="no frames for CartPoleEnv: videos cover the maze, Pac-Man and dmlab"):
         frame_source(make_env("CartPole-v1"))

@@ -1,10 +1,13 @@
-"""The examples run as written, and the README shows the pipeline example's code as it is."""
+"""The examples run as written, and the README's excerpt of the pipeline example is the file's own code."""
 
 import importlib.util
 import math
 from pathlib import Path
 
+import pytest
 import torch
+
+pytestmark = pytest.mark.core
 
 ROOT = Path(__file__).parents[1]
 EXAMPLE = ROOT / "examples" / "dqn_pipeline.py"
@@ -31,7 +34,13 @@ def test_the_dqn_pipeline_example_collects_its_budget_and_learns_from_stored_sta
         assert data["next", k].abs().sum() > 0, f"{k} never moved"
 
 
-def test_the_readme_shows_the_pipeline_example_as_it_is():
-    code = EXAMPLE.read_text()
+def test_the_readmes_excerpt_of_the_pipeline_example_is_the_files_own_lines_in_order():
+    code = [ln.strip() for ln in EXAMPLE.read_text().splitlines()]  # the excerpt drops the function's indent
     readme = (ROOT / "README.md").read_text()
-    assert f"```python\n{code}```" in readme, "README's example block differs from examples/dqn_pipeline.py"
+    block = readme.split("Its heart (excerpt", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    shown = [ln.strip() for ln in block.splitlines() if ln.strip() and not ln.strip().startswith("# ...")]
+    assert len(shown) >= 10
+    at = 0
+    for line in shown:  # each excerpt line is a line of the file, after the one before it
+        assert line in code[at:], f"README's excerpt line not in examples/dqn_pipeline.py (in order): {line!r}"
+        at = code.index(line, at) + 1

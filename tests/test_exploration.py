@@ -1,6 +1,5 @@
 """QValueEGreedyModule acts exactly as TorchRL's QValueModule followed by EGreedyModule."""
 
-from pathlib import Path
 
 import pytest
 import torch
@@ -11,6 +10,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule, QValueModule
 
 from osfd_torchrl.algorithms.exploration import FirstMaxQValueModule, QValueEGreedyModule
+from osfd_torchrl.training.config import compose_config
 
 
 def _policies(n_actions=4, eps=0.5):
@@ -74,16 +74,12 @@ def test_greedy_qvalue_module_takes_the_first_maximal_action_at_a_tie():
 
 def test_evaluation_of_a_q_learner_with_tied_action_values_takes_one_action_each_step():
     # how it failed: an ANN DQN's greedy evaluation on contestClassic sent a two-hot action to the env
-    from hydra import compose, initialize_config_dir
 
-    from osfd_torchrl.train import make_learner
     from osfd_torchrl.training.builders import build_env
     from osfd_torchrl.training.evaluate import evaluate
+    from osfd_torchrl.training.learner import make_learner
 
-    conf = str(Path(__file__).parents[1] / "conf")
-    with initialize_config_dir(config_dir=conf, version_base="1.3"):
-        cfg = compose("config", overrides=["logger.progress=false", "env=contestClassic", "model=ann",
-                                           "model.hidden_sizes=[16]"])
+    cfg = compose_config("logger.progress=false", "env=contestClassic", "model=ann", "model.hidden_sizes=[16]")
     torch.manual_seed(0)
     learner = make_learner(cfg, build_env(cfg.env, 0, 1))
     for p in learner.qnet.parameters():

@@ -19,7 +19,6 @@ import torch
 
 nir = pytest.importorskip("nir", reason="the nir extra is not installed (pip install -e '.[nir]')")
 
-from hydra import compose, initialize_config_dir  # noqa: E402
 
 from osfd_torchrl import make_model  # noqa: E402
 from osfd_torchrl.envs import make_env  # noqa: E402
@@ -39,9 +38,9 @@ from osfd_torchrl.export.mapping import discrete_step, neuron_node  # noqa: E402
 from osfd_torchrl.export.readers import OwnReader, load_reader  # noqa: E402
 from osfd_torchrl.spiking.lif import lif_step  # noqa: E402
 from osfd_torchrl.train import train  # noqa: E402
+from osfd_torchrl.training.config import compose_config  # noqa: E402
 
 ROOT = Path(__file__).parents[1]
-CONF = str(ROOT / "conf")
 STEPS = 200
 TOL = 1e-5
 FAST = ["total_frames=300", "seed=0", "model.hidden_sizes=[32,32]", "eval.episodes=2", "logger.progress=false",
@@ -62,8 +61,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     """DQN on Maze-U-shape, 300 frames, seed 0: one run per family in RUNS."""
     out = {}
     for family, overrides in RUNS.items():
-        with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-            cfg = compose("config", overrides=["algo=dqn", "env=maze", *overrides, *FAST])
+        cfg = compose_config("algo=dqn", "env=maze", *overrides, *FAST)
         run_dir = tmp_path_factory.mktemp(f"run_{family}")
         train(cfg, run_dir)
         out[family] = run_dir

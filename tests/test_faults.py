@@ -18,6 +18,8 @@ from osfd_torchrl.errors import ConfigError
 from osfd_torchrl.training.faults import ENV
 from osfd_torchrl.training.metrics import read_metrics
 
+pytestmark = pytest.mark.e2e
+
 ROOT = Path(__file__).parents[1]
 TINY = ["env=u_shape", "model=ann", "total_frames=600", "checkpoint.interval=200", "logger.log_interval=100",
         "eval.episodes=2", "logger.progress=false", "checkpoint.replay_buffer=true", "model.hidden_sizes=[32,32]",

@@ -12,6 +12,10 @@ import pytest
 import torch
 from test_faults import kill_at
 
+from osfd_torchrl.training.config import compose_config
+
+pytestmark = pytest.mark.e2e
+
 ROOT = Path(__file__).parents[1]
 # the default collector: 16 maze boards, 112-frame batches, so total_frames=600 stops at 672
 BOARDS16 = ["env=u_shape", "total_frames=600", "checkpoint.interval=200", "logger.log_interval=112",
@@ -301,16 +305,12 @@ def test_a_replay_buffer_that_cannot_fit_is_refused_before_anything_is_written(t
 def test_the_replay_estimate_is_what_the_buffer_takes():
     import warnings
 
-    from hydra import compose, initialize_config_dir
-
-    from osfd_torchrl.train import make_learner
     from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.learner import make_learner
 
     warnings.filterwarnings("ignore")
     for half in ("false", "true"):
-        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-            cfg = compose("config", overrides=["env=mediumClassic", "model=osfd", "algo.buffer_size=64",
-                                               f"algo.replay.half_state={half}"])
+        cfg = compose_config("env=mediumClassic", "model=osfd", "algo.buffer_size=64", f"algo.replay.half_state={half}")
         env = build_env(cfg.env, 0, 4)
         learner = make_learner(cfg, env)
         from torchrl.collectors import Collector

@@ -5,15 +5,15 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
 from osfd_torchrl import make_model
 from osfd_torchrl.envs import make_env
 from osfd_torchrl.errors import ConfigError
 from osfd_torchrl.models.firing_init import calibrate_firing, fresh_rates, init_network
 from osfd_torchrl.modules.diagnostics import find_cores, trajectory_activity
-from osfd_torchrl.train import init_observations, make_learner
 from osfd_torchrl.training.builders import build_env
+from osfd_torchrl.training.config import compose_config
+from osfd_torchrl.training.learner import init_observations, make_learner
 from osfd_torchrl.training.validate import validate_config
 
 ROOT = Path(__file__).parents[1]
@@ -74,8 +74,7 @@ def test_default_init_warns_once_per_core_with_a_silent_layer():
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_config(*overrides)
 
 
 def test_ppo_calibrates_actor_and_critic_on_the_runs_own_observations():

@@ -1,12 +1,17 @@
 """The paper comparison: the paper's orderings judged by a Welch t interval of the seed-mean difference."""
 
 import json
+import sys
+from pathlib import Path
 
 import yaml
 from test_report import make_run
 
+sys.path.insert(0, str(Path(__file__).parents[1] / "study"))
+from paper import comparison_markdown, paper_cells, paper_claims  # noqa: E402
+
 from osfd_torchrl.report.collect import find_runs
-from osfd_torchrl.report.paper import comparison_markdown, paper_cells, paper_claims
+from osfd_torchrl.training.config import CONFIG_DIR
 
 
 def row_of(text, *needles):
@@ -121,12 +126,11 @@ def test_without_sensitivity_runs_there_is_no_sensitivity_section(tmp_path):
 
 
 def test_the_labels_default_leak_is_the_one_the_osfd_config_trains_with(tmp_path):
-    from pathlib import Path
 
     from osfd_torchrl.report.collect import _LEAK_DEFAULTS
 
     # else every default OSFD run would be relabelled a sensitivity run and leave the paper's tables
-    conf = yaml.safe_load((Path(__file__).parents[1] / "conf/model/osfd.yaml").read_text())
+    conf = yaml.safe_load((CONFIG_DIR / "model" / "osfd.yaml").read_text())
     assert {k: conf[k] for k in _LEAK_DEFAULTS} == _LEAK_DEFAULTS and conf["tau_per_channel"] is False
     labels = []
     for i, change in enumerate([{"beta": 10}, {"beta": 10.0}, {"tau_per_channel": True}, {"tau_min": 0.1}]):

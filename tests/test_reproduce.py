@@ -1,4 +1,4 @@
-"""The reproduction study's driver (benchmarks/reproduce.py): every sweep composes, a sweep expands into
+"""The reproduction study's driver (study/reproduce.py): every sweep composes, a sweep expands into
 named runs as Hydra's sweeper would, a study finished in parts runs only what is not committed, and a
 driver killed mid-run loses nothing (the run resumes from its checkpoint; committed runs stay as they are)."""
 
@@ -14,21 +14,28 @@ from pathlib import Path
 import pytest
 import yaml
 from test_report import make_run
-from test_train import cfg_of
 
 from osfd_torchrl.report.collect import find_runs
+from osfd_torchrl.training.config import compose_config
 from osfd_torchrl.training.faults import ENV
 from osfd_torchrl.training.metrics import read_metrics
 
+pytestmark = pytest.mark.e2e
+
 ROOT = Path(__file__).parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "study"))
 import reproduce  # noqa: E402
+
+
+def study_cfg(*overrides: str):
+    """A training config with the study's sweep configs on the search path (as its runs are started)."""
+    return compose_config(*overrides, search_path=[ROOT / "study" / "conf"])
 
 
 @pytest.mark.parametrize("name", reproduce.SWEEPS)
 def test_every_sweep_composes_with_its_first_run(name):
     first = reproduce.plan([name])[0]
-    cfg = cfg_of(f"+reproduce={name}", *first.overrides)
+    cfg = study_cfg(f"+reproduce={name}", *first.overrides)
     assert cfg.eval.episodes >= 10 and cfg.eval.interval > 0 and cfg.checkpoint.interval > 0
     assert reproduce.sweep_params(name)["seed"] == "range(5)"  # at least 5 seeds per cell
     if cfg.algo.name == "ppo":
@@ -41,7 +48,7 @@ def test_every_sweep_composes_with_its_first_run(name):
 @pytest.mark.parametrize("name", [n for n in reproduce.SWEEPS if "algo" in reproduce.sweep_params(n)])
 def test_a_sweep_config_alone_trains_the_algorithm_its_runs_name(name):
     # `+reproduce=dmlab_ppo env=...` without `algo=ppo` must not fall back to the default DQN
-    assert cfg_of(f"+reproduce={name}").algo.name == reproduce.sweep_params(name)["algo"]
+    assert study_cfg(f"+reproduce={name}").algo.name == reproduce.sweep_params(name)["algo"]
 
 
 def test_a_sweep_expands_into_named_runs_seed_by_seed():
@@ -49,8 +56,10 @@ def test_a_sweep_expands_into_named_runs_seed_by_seed():
     assert len(runs) == 3 * 3 * 5 and len({r.name for r in runs}) == len(runs)
     assert [r.seed for r in runs[:9]] == [0] * 9  # every cell's first seed before any second one
     assert runs[0].name == "env=u_shape,model.tau=0.1,model=osfd_fixed,seed=0"  # Hydra's override_dirname
-    assert runs[0].command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
-                               "model.tau=0.1 seed=0")
+    assert runs[0].command == ("python -m osfd_torchrl.train hydra.searchpath=[file://study/conf] +reproduce=maze_tau "
+                               "env=u_shape model=osfd_fixed model.tau=0.1 seed=0")
+    assert runs[0].legacy_command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
+                                      "model.tau=0.1 seed=0")  # what runs committed before study/ record
     assert len(reproduce.plan(["maze_tau"], seeds=2)) == 18
     both = reproduce.plan(["pacman_tau", "maze_tau"], more_seeds=None)
     assert {r.sweep for r in both[:15]} == {"pacman_tau"} and [r.seed for r in both[15:24]] == [0] * 9
@@ -75,8 +84,8 @@ def test_listed_cells_get_their_extra_seeds_after_every_sweeps_own(tmp_path):
     own, extra = runs[:60], runs[60:]
     assert [r.seed for r in own] == [r.seed for r in reproduce.plan(["maze_tau", "pacman_tau"], more_seeds=None)]
     assert [(r.seed, r.sweep) for r in extra] == [(s, w) for s in (5, 6) for w in ("maze_tau",) * 2 + ("pacman_tau",)]
-    assert extra[0].command == ("python -m osfd_torchrl.train +reproduce=maze_tau env=u_shape model=osfd_fixed "
-                                "model.tau=0.1 seed=5")  # named as a sweep of range(7) would name it
+    assert extra[0].command == ("python -m osfd_torchrl.train hydra.searchpath=[file://study/conf] +reproduce=maze_tau "
+                                "env=u_shape model=osfd_fixed model.tau=0.1 seed=5")  # as a sweep of range(7) names it
     assert len(reproduce.plan(["maze_tau"], seeds=2, more_seeds=more)) == 18  # --seeds: exactly that many
     text = reproduce.progress_markdown(runs, tmp_path)
     assert "| maze_tau | env=spiral,model.tau=0.5,model=osfd_fixed | 0/7 | - | *not run* |" in text
@@ -152,6 +161,12 @@ def test_a_committed_run_is_done_only_if_its_command_is_the_planned_one(tmp_path
     assert "| smoke | env=u_shape,model=ann | 1/2 | 0 | *incomplete* |" in text
 
 
+def test_a_run_committed_before_the_study_had_its_folder_is_still_done(tmp_path):
+    a, _ = reproduce.plan(["smoke"])
+    _plant(tmp_path, a, command=a.legacy_command)  # recorded without hydra.searchpath=[file://study/conf]
+    assert reproduce.is_done(a, tmp_path)
+
+
 def test_progress_estimates_the_hours_left_from_finished_runs_of_the_same_kind(tmp_path):
     smoke = reproduce.plan(["smoke"])  # two maze ann DQN runs
     tau = reproduce.plan(["maze_tau"], seeds=1)  # nine osfd_fixed runs: no finished run of that model
@@ -209,7 +224,7 @@ def _driver(tmp_path: Path, pause: str | None = None) -> subprocess.Popen:
         env[ENV] = pause
     args = ["--only", "smoke", "--jobs", "1", "--runs", str(tmp_path / "runs"), "--work", str(tmp_path / "work"),
             "--out", str(tmp_path / "out"), "--random-episodes", "3"]
-    return subprocess.Popen([sys.executable, str(ROOT / "benchmarks" / "reproduce.py"), *args], cwd=ROOT, env=env,
+    return subprocess.Popen([sys.executable, str(ROOT / "study" / "reproduce.py"), *args], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
 
 

@@ -16,6 +16,8 @@ from osfd_torchrl.train import train
 from osfd_torchrl.training.metrics import MetricsCSV, read_metrics, truncate_logger_files
 from osfd_torchrl.training.run_dir import write_text
 
+pytestmark = pytest.mark.e2e
+
 TINY = ["algo=dqn", "model=ann", "env=cartpole", "total_frames=200", *FAST, *Q_FAST, "checkpoint.interval=100"]
 
 
@@ -172,9 +174,10 @@ def test_a_replay_buffer_that_disagrees_with_its_checkpoint_is_refused(tamper, t
 
 
 def test_a_saved_replay_buffer_comes_back_item_for_item_after_wrapping_around(tmp_path):
-    from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
     from osfd_torchrl.training.checkpoint import load_checkpoint, save_checkpoint
+    from osfd_torchrl.training.collectors import make_collector
+    from osfd_torchrl.training.learner import make_learner
 
     cfg = cfg_of(*TINY, "algo.buffer_size=150", "collector.frames_per_batch=100")
     learner = make_learner(cfg, build_env(cfg.env, 0))

@@ -1,5 +1,6 @@
 """SARSALoss: the target uses the action actually taken next, through the target network."""
 
+import pytest
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -8,6 +9,8 @@ from torchrl.modules import QValueModule
 
 from osfd_torchrl.algorithms import SARSALoss
 from osfd_torchrl.algorithms.q_learning import add_next_action
+
+pytestmark = pytest.mark.core
 
 
 def _qnet():

@@ -7,6 +7,8 @@ import torch
 
 from osfd_torchrl.spiking import ATan, Sigmoid, adaptive_tau, get_surrogate, lif_step, safe_cosine
 
+pytestmark = pytest.mark.core
+
 
 def test_charge_does_not_decay_the_input_and_fires_strictly_above_threshold():
     c = torch.tensor([0.5, 0.5, 0.6, 2.5])

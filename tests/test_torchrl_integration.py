@@ -15,6 +15,8 @@ from torchrl.objectives.value import GAE
 
 from osfd_torchrl import make_model
 
+pytestmark = pytest.mark.core
+
 STATE = ["lif_v0", "lif_v1", "lif_psi0", "lif_psi1"]
 
 

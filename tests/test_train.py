@@ -9,14 +9,13 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
 from osfd_torchrl.algorithms import ConfigError
 from osfd_torchrl.models import FAMILIES
 from osfd_torchrl.train import train
+from osfd_torchrl.training.config import compose_config
 from osfd_torchrl.training.metrics import read_metrics
 
-CONF = str(Path(__file__).parents[1] / "conf")
 ROOT = Path(__file__).parents[1]
 FAST = ["model.hidden_sizes=[32,32]", "eval.episodes=2", "logger.progress=false", "logger.log_interval=100",
         "checkpoint.interval=0", "collector.frames_per_batch=50"]
@@ -25,8 +24,7 @@ PPO_FAST = ["algo.num_envs=2", "algo.rollout_len=25", "algo.epochs=2", "algo.min
 
 
 def cfg_of(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_config(*overrides)
 
 
 def rows(run_dir):
@@ -158,7 +156,7 @@ def test_a_batch_is_a_whole_number_of_steps_of_all_envs():
     """frames_per_batch=100 on 16 maze boards: 7 steps of every board (112 frames), no collector warning."""
     import warnings
 
-    from osfd_torchrl.train import make_collector
+    from osfd_torchrl.training.collectors import make_collector
 
     cfg = cfg_of("algo=dqn", "model=ann", "env=u_shape", "collector.num_envs=16", "collector.frames_per_batch=100")
     with warnings.catch_warnings():
@@ -180,8 +178,9 @@ def test_drqn_slices_train_on_batched_envs(env, extra, tmp_path):
 @pytest.mark.parametrize("family, algo, mode", [("ann", "dqn", "single"), ("osfd", "dqn", "single"),
                                                  ("osfd", "sarsa", "single"), ("drqn", "dqn", "slices")])
 def test_replay_stores_what_the_loss_reads_and_nothing_else(family, algo, mode):
-    from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.collectors import make_collector
+    from osfd_torchrl.training.learner import make_learner
 
     cfg = cfg_of(f"algo={algo}", f"model={family}", "env=cartpole", *FAST, *Q_FAST)
     learner = make_learner(cfg, build_env(cfg.env, 0))
@@ -205,8 +204,9 @@ def test_a_round_of_updates_draws_its_minibatches_in_one_buffer_call(family, mod
     """100 frames at one update per 4 frames: 25 gradient steps, their minibatches drawn together
     (uniform with replacement from a buffer the steps do not change), each of the configured size."""
 
-    from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.collectors import make_collector
+    from osfd_torchrl.training.learner import make_learner
 
     cfg = cfg_of("algo=dqn", f"model={family}", "env=cartpole", *FAST, *Q_FAST, "collector.frames_per_batch=100")
     learner = make_learner(cfg, build_env(cfg.env, 0))
@@ -277,8 +277,9 @@ def test_gradient_clipping_matches_torch_on_both_sides_of_the_threshold(scale, m
 
 
 def test_reward_scale_scales_what_the_loss_learns_and_leaves_the_score(tmp_path):
-    from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.collectors import make_collector
+    from osfd_torchrl.training.learner import make_learner
 
     cfg = cfg_of("algo=dqn", "model=ann", "env=smallGrid", "algo.reward_scale=0.01", *FAST, *Q_FAST)
     learner = make_learner(cfg, build_env(cfg.env, 0))
@@ -299,8 +300,9 @@ def test_ppo_minibatches_are_a_permutation_of_the_batch_and_lose_nothing_the_los
     from torch.testing import assert_close
     from torchrl.modules import set_recurrent_mode
 
-    from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.collectors import make_collector
+    from osfd_torchrl.training.learner import make_learner
 
     cfg = cfg_of("algo=ppo", f"model={family}", "env=cartpole", *FAST, *PPO_FAST, "algo.minibatch_size=16")
     learner = make_learner(cfg, build_env(cfg.env, 0))
@@ -345,8 +347,9 @@ def test_ppo_rows_minibatches_train_through_time_from_unit_importance_weights(fa
     rows too: no BPTT, against the docs."""
     from torchrl.modules import recurrent_mode
 
-    from osfd_torchrl.train import make_collector, make_learner
     from osfd_torchrl.training.builders import build_env
+    from osfd_torchrl.training.collectors import make_collector
+    from osfd_torchrl.training.learner import make_learner
 
     cfg = cfg_of("algo=ppo", f"model={family}", "env=cartpole", *FAST, *PPO_FAST, f"algo.minibatch={scheme}",
                  "algo.epochs=1")

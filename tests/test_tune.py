@@ -1,21 +1,24 @@
-"""The tuning protocol (benchmarks/tuning/protocol.yaml, benchmarks/tune.py): equal budgets, balanced
+"""The tuning protocol (study/tuning/protocol.yaml, study/tune.py): equal budgets, balanced
 designs, every planned run a valid training config, winners that become configs."""
 
-import shutil
 import sys
 from pathlib import Path
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
-from test_train import cfg_of
 
+from osfd_torchrl.training.config import compose_config
 from osfd_torchrl.training.validate import validate_config
 
 ROOT = Path(__file__).parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "study"))
 import tune  # noqa: E402
+
+
+def study_cfg(*overrides: str):
+    """A training config with the study's sweep configs on the search path (as its runs are started)."""
+    return compose_config(*overrides, search_path=[ROOT / "study" / "conf"])
 
 
 @pytest.fixture(scope="module")
@@ -53,11 +56,11 @@ def test_the_osfd_search_space_holds_the_leak_readings(protocol):
 def test_every_trial_composes_to_a_valid_training_config(protocol, method):
     runs = [r for r in tune.plan(protocol) if r.method == method and r.seed == 100]
     for r in runs[:: len(protocol["cells"][protocol["methods"][method]["cells"]])]:  # one cell per trial
-        cfg = cfg_of(f"+reproduce={r.sweep}", *r.overrides)
+        cfg = study_cfg(f"+reproduce={r.sweep}", *r.overrides)
         validate_config(cfg)
         assert cfg.seed == 100 and cfg.eval.interval > 0
         assert cfg.algo.name == ("ppo" if method.startswith("ppo") else "dqn")
-        assert r.command.startswith("python -m osfd_torchrl.train +reproduce=")
+        assert r.command.startswith("python -m osfd_torchrl.train hydra.searchpath=[file://study/conf] +reproduce=")
 
 
 def _plant(run_dir: Path, values: list[float], final: float) -> None:
@@ -80,12 +83,10 @@ def test_the_winner_is_the_best_mean_normalised_auc_and_becomes_a_config(protoco
     text, winners = tune.summarize(protocol, tmp_path / "runs")
     assert winners == {"osfd": 5}  # the other methods have no runs: no winner yet
     assert "| **5** |" in text and "## ann" in text
-    conf = tmp_path / "conf"
-    shutil.copytree(ROOT / "conf", conf)
-    (conf / "tuned").mkdir(exist_ok=True)
-    (conf / "tuned" / "osfd.yaml").write_text(tune.tuned_config(protocol, "osfd", 5))
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose("config", overrides=["+tuned=osfd"])
+    extra = tmp_path / "conf"  # a config directory of one's own, searched beside the package's
+    (extra / "tuned").mkdir(parents=True)
+    (extra / "tuned" / "osfd.yaml").write_text(tune.tuned_config(protocol, "osfd", 5))
+    cfg = compose_config("+tuned=osfd", search_path=[extra])
     expected = dict(s.split("=", 1) for s in tune.trial_settings(protocol, "osfd", tune.design(protocol, "osfd")[5])
                     if "." in s.split("=", 1)[0])
     assert cfg.model.family == "osfd"

@@ -63,6 +63,14 @@ class PPOLearner:
     def eval_policy(self):
         return self.actor
 
+    @property
+    def stochastic_policy(self):
+        return self.actor  # sampling its distribution (under ExplorationType.RANDOM); the critic is not needed
+
+    @property
+    def core_prefixes(self) -> tuple[str, ...]:
+        return ("actor_", "critic_")
+
     def __post_init__(self) -> None:
         self.trainable = [p for p in self.loss.parameters() if p.requires_grad]  # once, not per update
         self.max_grad_norm = float(self.cfg.max_grad_norm)

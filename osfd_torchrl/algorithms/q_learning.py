@@ -119,6 +119,14 @@ class QLearner:
     def eval_policy(self):
         return self.qnet
 
+    @property
+    def stochastic_policy(self):
+        return self.policy  # epsilon-greedy at the epsilon it has reached
+
+    @property
+    def core_prefixes(self) -> tuple[str, ...]:
+        return ("",)
+
     def replay_item_bytes(self, env) -> int:
         """Bytes one stored transition takes in the replay buffer: its ``replay_keys`` as the policy writes
         them (one fake step of ``env`` acted on, the random state put back), float16 states with

@@ -47,10 +47,9 @@ from torchrl.envs import (
 )
 from torchrl.envs.gym_like import default_info_dict_reader
 
+from ..extras import require_extra
 from .dmlab import LEVEL_NAMES
 from .gym_batched import BatchedGymEnv, supports
-from .maze.batched import BatchedMazeEnv
-from .maze.env import MazeEnv
 from .maze.maps import MAZE_TASKS
 from .pacman.torchrl_env import PacmanTorchEnv
 
@@ -66,6 +65,8 @@ def _with_success(gym_env, seed: int | None) -> EnvBase:
 
 
 def _maze_env(task: str, seed: int | None, options: dict[str, Any]) -> EnvBase:
+    from .maze.env import MazeEnv  # MuJoCo: the maze extra (checked by make_env)
+
     return _with_success(MazeEnv(task, **options), seed)
 
 
@@ -106,6 +107,8 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
     if int(num_envs) != num_envs or num_envs < 1:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs}")
     kind, _, arg = name.partition(":")
+    if kind in ("maze", "dmlab") and arg:
+        require_extra(kind, f"env {name!r}")  # one line naming the extra, before anything is built
     frame_stack = int(options.pop("frame_stack", 1) or 1) if kind == "dmlab" else 1
     if frame_stack < 1:
         raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
@@ -118,6 +121,8 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
             raise ValueError(f"render_mode={options['render_mode']!r}: rendering needs num_envs=1 "
                              f"(the batched maze of num_envs={num_envs} boards does not render)")
         options.pop("render_mode", None)
+        from .maze.batched import BatchedMazeEnv
+
         base = BatchedMazeEnv(arg, num_envs=int(num_envs), seed=seed, **options)
         native = True
     elif kind not in ("maze", "pacman", "dmlab") and not parallel and supports(name, options):

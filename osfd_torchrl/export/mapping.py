@@ -35,12 +35,15 @@ FORMAT = "osfd_torchrl.nir/1"  # the metadata layout below; bump when it changes
 
 
 def import_nir():
-    """``nir``, or a one-line ``ConfigError`` saying how to install it."""
+    """``nir``, or a one-line ``ConfigError`` naming the extra to install."""
+    from ..extras import MissingExtra, require_extra
+
     try:
-        import nir
-    except ImportError as err:  # pragma: no cover - the extra is installed in CI
-        raise ConfigError(f"NIR export needs the 'nir' package ({err}); install it with pip install -e '.[nir]'"
-                          ) from None
+        require_extra("nir", "NIR export", only=("nir",))
+    except MissingExtra as err:
+        raise ConfigError(str(err)) from None
+    import nir
+
     return nir
 
 

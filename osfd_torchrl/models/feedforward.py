@@ -27,18 +27,24 @@ class FeedForward(TensorDictModuleBase):
         self.input_shape = torch.Size(input_shape)
         self.in_key, self.out_key = in_key, out_key
         self.in_keys, self.out_keys = [in_key], [out_key]
-        self._param_dtype = next(self.net.parameters()).dtype
+        self._param_dtype = self._dtype()
+
+    def _dtype(self) -> torch.dtype | None:
+        """The parameters' dtype, the input's is cast to; None for a net without parameters (drqn's encoder
+        with one hidden size is a bare ``Flatten``: the observation goes to the LSTM as it is)."""
+        first = next(self.net.parameters(), None)
+        return None if first is None else first.dtype
 
     def _apply(self, fn, *args, **kwargs):
         out = super()._apply(fn, *args, **kwargs)
-        self._param_dtype = next(self.net.parameters()).dtype
+        self._param_dtype = self._dtype()
         return out
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         x = _get(tensordict, self.in_key)
         if x is None or x.shape[tensordict.batch_dims:] != self.input_shape:
             x = check_input_shape(tensordict, self.in_key, self.input_shape, type(self).__name__)  # raises
-        if x.dtype != self._param_dtype:
+        if self._param_dtype is not None and x.dtype != self._param_dtype:
             x = x.to(self._param_dtype)
         batch = tensordict.batch_size
         if len(batch) == 1:

@@ -19,6 +19,7 @@ from torch import nn
 from ..modules.lif_core import LIFCore
 
 INIT_CHOICES = ("default", "firing")
+INIT_KEYS = ("init", "init_rate")  # the model.* keys of this initialisation (a spiking family's config has them)
 SILENT_RATE = 1e-3  # a layer firing below this on the first batch is "silent" (the warning's threshold)
 
 

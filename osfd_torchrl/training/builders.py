@@ -11,8 +11,8 @@ from omegaconf import DictConfig, OmegaConf
 from ..envs import make_env
 from ..errors import ConfigError
 from ..models import FAMILIES, make_model
-
-INIT_KEYS = ("init", "init_rate")  # the spiking families' initialisation (models/firing_init.py)
+from ..models.firing_init import INIT_KEYS
+from .validate import device_name
 
 MODEL_KEYS = ("family", "backbone", "hidden_sizes")
 
@@ -50,8 +50,6 @@ def resolve_device(cfg: DictConfig) -> torch.device:
     """``cfg.device`` on this machine: ``auto`` is written back as the device it picks (``cuda`` where
     ``torch.cuda.is_available()``, else ``cpu``), so that the run's saved config records the device it
     used; ``cuda`` / ``cuda:N`` must exist here (``ConfigError`` otherwise, see ``validate.device_name``)."""
-    from .validate import device_name
-
     name = device_name(cfg.get("device", "cpu"))
     if cfg.get("device", "cpu") != name:
         cfg.device = name
@@ -74,6 +72,6 @@ def build_model(model_cfg: DictConfig, obs_shape, num_outputs: int, **keys):
     if family not in FAMILIES:
         raise ConfigError(f"unknown model family {family!r}; valid: {', '.join(FAMILIES)}")
     backbone, hidden = cfg.pop("backbone"), cfg.pop("hidden_sizes")
-    for key in INIT_KEYS:  # applied to the built network with observations (train.make_learner), not a family option
+    for key in INIT_KEYS:  # applied to the built network with observations (training/learner.py), not a family option
         cfg.pop(key, None)
     return make_model(family, obs_shape, num_outputs, backbone=backbone, hidden_sizes=hidden, **cfg, **keys)

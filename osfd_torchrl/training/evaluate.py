@@ -2,7 +2,7 @@
 
 ``evaluate`` runs the episodes; ``metered_evaluation`` runs them under an ``EnergyMeter`` and adds the
 energy they cost, as the training's final evaluation does. Both are what ``python -m
-osfd_torchrl.evaluate`` runs on a loaded policy; given an ``EpisodeRecorder`` (``report/video.py``) they
+osfd_torchrl.evaluate`` runs on a loaded policy; given an ``EpisodeRecorder`` (``training/video.py``) they
 also write one video per episode. The env steps on its own device (the CPU for this project's envs);
 a policy on another device (``device=cuda``) gets each step's tensordict moved there and its actions
 moved back (``env.rollout(..., auto_cast_to_device=True)``).
@@ -20,7 +20,9 @@ from torchrl.data import Categorical, OneHot
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.modules.utils import get_primers_from_module
 
-from ..modules.diagnostics import layer_activity
+from ..energy import EnergyMeter
+from ..modules.diagnostics import find_cores, layer_activity
+from .video import EpisodeRecorder, VideoUnavailable
 
 EVAL_SEED_OFFSET = 10_000  # the final evaluation's env is seeded with the run's seed + this
 CURVE_SEED_OFFSET = 20_000  # ... and the evaluations during training (eval.interval) with seed + this
@@ -52,7 +54,6 @@ QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 def _core_names(policy) -> list[tuple[str, object]]:
     """The LIF cores of a policy, each with its name in the results (``"lif"``, ``"actor"``: the state prefix)."""
-    from ..modules.diagnostics import find_cores
 
     if not isinstance(policy, torch.nn.Module):
         return []
@@ -169,7 +170,6 @@ def metered_evaluation(env, policy, episodes: int, max_steps: int | None = None,
     """``evaluate`` under an ``EnergyMeter`` on ``networks`` (default ``policy``; a ``LoadedPolicy``'s
     ``.policy`` names the layers as the training's evaluation does): (result with ``"energy"``, the
     sampled membranes per layer)."""
-    from ..energy import EnergyMeter
 
     with EnergyMeter(policy if networks is None else networks) as meter:
         result, rollouts = _episodes(env, policy, episodes, max_steps, recorder)
@@ -183,8 +183,6 @@ def video_recorder(cfg, env, policy, run_dir: Path):
     ``nullcontext`` whose value is None."""
     if not cfg.eval.get("video", False):
         return contextlib.nullcontext()
-    from ..report.video import EpisodeRecorder, VideoUnavailable
-
     try:
         return EpisodeRecorder(env, policy, Path(run_dir) / "videos", base=run_dir)
     except VideoUnavailable as err:

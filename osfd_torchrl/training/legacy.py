@@ -11,6 +11,9 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, open_dict
 
+from ..errors import ConfigError
+from ..models.factory import FAMILY_OPTIONS
+from ..models.firing_init import INIT_KEYS
 from ..spiking.lif import LEGACY_PSI
 
 # key -> the value every run written before the key existed used: the osfd family's leak, and the
@@ -37,10 +40,6 @@ def upgrade_run_config(cfg: DictConfig) -> DictConfig:
 def check_model_complete(cfg: DictConfig, path) -> None:
     """``ConfigError`` naming every ``model.*`` key the run's family takes that its config lacks (after
     ``upgrade_run_config``): building it would otherwise take the code's default, not the trained value."""
-    from ..errors import ConfigError
-    from ..models.factory import FAMILY_OPTIONS
-    from .builders import INIT_KEYS
-
     model = cfg.get("model")
     family = model.get("family") if isinstance(model, DictConfig) else None
     if family not in FAMILY_OPTIONS:

@@ -1,7 +1,7 @@
 """A finished (or checkpointed) run back as a policy and its env: ``load_policy``, ``load_env``.
 
 Both read the run's own ``config.yaml`` (plain YAML, checked whole by ``validate_config``); the policy's
-networks are built by the training's own builders (``train.make_learner``) and its weights come from
+networks are built by the training's own builders (``training/learner.py``) and its weights come from
 ``checkpoint.pt`` through ``torch.load(..., weights_only=True)``: nothing in a run directory is
 unpickled into code or imported, so a crafted file is refused, never run. A missing or malformed file
 is one ``ConfigError`` line naming it.
@@ -33,6 +33,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import ExplorationType, set_exploration_type
 
 from ..errors import ConfigError
+from .builders import build_env
 from .checkpoint import (
     CHECKPOINT,
     FORMAT,
@@ -44,7 +45,9 @@ from .checkpoint import (
     load_tensors,
 )
 from .evaluate import EVAL_SEED_OFFSET
+from .learner import make_learner
 from .legacy import check_model_complete, upgrade_run_config
+from .validate import device_name, show, validate_config
 
 CONFIG = "config.yaml"
 _LABELS = {"maze": ("maze-{}", "task"), "pacman": ("pacman-{}", "layout"), "dmlab": ("dmlab-{}", "level"),
@@ -89,7 +92,6 @@ def _device_of(td: TensorDictBase) -> torch.device | None:
 # ------------------------------------------------------------------ config
 def read_config(run_dir: Path) -> DictConfig:
     """The run's ``config.yaml``, checked (``ConfigError`` naming the file otherwise)."""
-    from .validate import validate_config
 
     run_dir = Path(run_dir)
     path = run_dir / CONFIG
@@ -127,7 +129,6 @@ def _parse_value(value: Any) -> Any:
 def apply_env_overrides(cfg: DictConfig, overrides: dict[str, Any]) -> DictConfig:
     """``cfg`` with ``env.<key>`` set from ``overrides`` (keys with or without ``env.``; a string value is
     read as YAML), checked like a training config; ``ConfigError("env.<key>=<value>: ...")`` otherwise."""
-    from .validate import show, validate_config
 
     if not overrides:
         return cfg
@@ -170,7 +171,6 @@ def load_env(run_dir: str | Path, *, seed: int | None = None, num_envs: int = 1,
     ``seed``: default the run's final-evaluation seed (its seed + 10000), so that the default env plays
     the episodes of its ``eval.json``. ``overrides``: env keys to change (``radius=2``, ``max_steps=50``).
     """
-    from .builders import build_env
 
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
@@ -212,9 +212,6 @@ def load_policy(run_dir: str | Path, *, deterministic: bool = True, device: str 
     is ``torchrl.modules.utils.get_primers_from_module(policy)``. ``device``: where the networks run,
     ``cpu`` (default, None), ``cuda``, ``cuda:N`` or ``auto`` (cuda where available), whatever device
     the run trained on; one that this machine lacks is a ``ConfigError``."""
-    from ..train import make_learner
-    from .builders import build_env
-    from .validate import device_name
 
     device = torch.device(device_name("cpu" if device is None else str(device)))
     run_dir = Path(run_dir)
@@ -236,10 +233,7 @@ def load_policy(run_dir: str | Path, *, deterministic: bool = True, device: str 
             learner.explore.load_state_dict(state["learner"]["explore"])  # the run's final epsilon
     except (RuntimeError, KeyError, ValueError, TypeError) as err:
         raise ConfigError(f"{run_dir / CHECKPOINT}: does not fit {run_dir / CONFIG} ({load_error_line(err)})") from None
-    if deterministic:
-        policy = learner.eval_policy
-    else:
-        policy = learner.actor if cfg.algo.name == "ppo" else learner.policy
+    policy = learner.eval_policy if deterministic else learner.stochastic_policy
     frames = int(state.get("counters", {}).get("frames", 0))
     return LoadedPolicy(policy, deterministic=deterministic, run_dir=run_dir, config=cfg, frames=frames,
                         observation_shape=obs_shape, device=device)

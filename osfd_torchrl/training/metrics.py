@@ -134,6 +134,10 @@ def truncate_logger_files(logs_dir: Path, frames: int) -> list[str]:
 
 
 def plot_learning_curve(csv_path: Path, png_path: Path, title: str) -> None:
+    """``learning_curve.png`` from ``metrics.csv``; ``MissingExtra`` without matplotlib (the report extra)."""
+    from ..extras import require_extra
+
+    require_extra("report", "learning_curve.png", only=("matplotlib",))
     import matplotlib
 
     matplotlib.use("Agg")

@@ -22,7 +22,21 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
 
+from ..algorithms.ppo import minibatch_scheme
+from ..algorithms.q_learning import replay_mode
+from ..envs.dmlab import LEVEL_NAMES
+from ..envs.maze.maps import MAZE_TASKS
+from ..envs.pacman.layout import LAYOUT_NAMES
+from ..envs.pacman.rules import GHOST_POLICIES
 from ..errors import ConfigError
+from ..extras import MissingExtra, require_extra
+from ..models import FAMILIES
+from ..models.backbones import BACKBONES
+from ..models.factory import FAMILY_OPTIONS
+from ..models.firing_init import INIT_CHOICES, INIT_KEYS
+from ..spiking.backend import BACKENDS, SYNAPSE_BACKENDS
+from ..spiking.lif import PSI_READINGS
+from ..spiking.surrogate import SURROGATES
 
 Q_ALGOS = ("dqn", "ddqn", "sarsa")
 ALGOS = (*Q_ALGOS, "ppo")
@@ -159,6 +173,7 @@ def validate_config(cfg: DictConfig, *, device_here: bool = True) -> None:
     kind = _env(r)
     if kind == "gym" and r.get("eval.video", optional=True) is True:
         r.fail("eval.video", True, "false for env.kind=gym (videos cover the maze, pacman and dmlab envs)")
+    _extras(r, kind)
     if algo == "ppo":
         _ppo(r, family, kind)
     else:
@@ -189,15 +204,6 @@ def _run(r: _Reader, device_here: bool = True) -> None:
 
 
 def _model(r: _Reader) -> str:
-    from ..models import FAMILIES
-    from ..models.backbones import BACKBONES
-    from ..models.factory import FAMILY_OPTIONS
-    from ..models.firing_init import INIT_CHOICES
-    from ..spiking.backend import BACKENDS, SYNAPSE_BACKENDS
-    from ..spiking.lif import PSI_READINGS
-    from ..spiking.surrogate import SURROGATES
-    from .builders import INIT_KEYS
-
     family = r.choice("model.family", FAMILIES)
     model = r.get("model")
     spiking = family not in ("ann", "drqn")
@@ -249,8 +255,6 @@ def _env(r: _Reader) -> str:
     if options is not _ABSENT and options is not None and not isinstance(options, DictConfig):
         r.fail("env.options", options, "a mapping of extra env keyword arguments, e.g. {}")
     if kind == "maze":
-        from ..envs.maze.maps import MAZE_TASKS
-
         r.choice("env.task", tuple(MAZE_TASKS))
         r.integer("env.radius", 1, 4, null=True)  # null: the full map
         r.integer("env.frame_skip", 1)
@@ -258,9 +262,6 @@ def _env(r: _Reader) -> str:
         r.integer("env.max_steps", 1, null=True)  # null: the task's default
         r.flag("env.visited")
     elif kind == "pacman":
-        from ..envs.pacman.layout import LAYOUT_NAMES
-        from ..envs.pacman.rules import GHOST_POLICIES
-
         layout = r.get("env.layout")
         if not (isinstance(layout, str) and (layout in LAYOUT_NAMES or "\n" in layout or Path(layout).is_file())):
             r.fail("env.layout", layout, f"a layout name ({', '.join(LAYOUT_NAMES)}) or a .lay file")
@@ -269,8 +270,6 @@ def _env(r: _Reader) -> str:
         r.choice("env.ghost_policy", GHOST_POLICIES)
         r.integer("env.max_steps", 1)
     elif kind == "dmlab":
-        from ..envs.dmlab import LEVEL_NAMES
-
         r.choice("env.level", LEVEL_NAMES)
         r.choice("env.obs_size", (64, 84))
         r.integer("env.frame_stack", 1)
@@ -282,9 +281,19 @@ def _env(r: _Reader) -> str:
     return kind
 
 
-def _q_learning(r: _Reader, family: str) -> None:
-    from ..algorithms.q_learning import replay_mode
+def _extras(r: _Reader, kind: str) -> None:
+    """The optional dependencies the config asks for are installed (else one line naming the extra)."""
+    needs = [("env.kind", kind, kind, "the envs of this kind")] if kind in ("maze", "dmlab") else []
+    if r.get("eval.video", optional=True) is True:
+        needs.append(("eval.video", True, "video", "videos"))
+    for key, value, extra, feature in needs:
+        try:
+            require_extra(extra, feature)
+        except MissingExtra as err:
+            r.fail(key, value, str(err))
 
+
+def _q_learning(r: _Reader, family: str) -> None:
     r.integer("collector.frames_per_batch", 1)
     r.integer("collector.num_envs", 1)
     r.flag("algo.double")
@@ -317,8 +326,6 @@ def _q_learning(r: _Reader, family: str) -> None:
 
 
 def _ppo(r: _Reader, family: str, kind: str) -> None:
-    from ..algorithms.ppo import minibatch_scheme
-
     r.number("algo.gamma", 0.0, 1.0)
     r.number("algo.gae_lambda", 0.0, 1.0)
     r.number("algo.actor_lr", 0.0, lo_open=True)

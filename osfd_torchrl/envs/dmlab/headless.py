@@ -45,8 +45,8 @@ def import_miniworld():
         import miniworld
     except ImportError as err:
         if err.name == "miniworld":
-            raise ImportError("the MiniWorld levels need the `miniworld` package: pip install 'miniworld>=2.1,<3' "
-                              "(a dependency of osfd_torchrl)") from err
+            raise ImportError("the MiniWorld levels need the `miniworld` package: pip install "
+                              "'osfd_torchrl[dmlab]'") from err
         raise
     except Exception as err:  # pyglet raises its own types when no context can be made
         raise HeadlessGLError(f"MiniWorld could not create an OpenGL context ({type(err).__name__}: {err}); "

@@ -1,5 +1,5 @@
 # @package _global_
-# The tuning protocol's DQN-family runs (benchmarks/tuning/protocol.yaml; python benchmarks/tune.py): the
+# The tuning protocol's DQN-family runs (study/tuning/protocol.yaml; python study/tune.py): the
 # second edition's budget (50k frames, greedy curve every 5k), each trial's overrides on the command line.
 defaults:
   - _dqn

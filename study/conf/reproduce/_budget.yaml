@@ -1,5 +1,5 @@
 # @package _global_
-# The second edition's budget, shared by every sweep (python benchmarks/reproduce.py; make reproduce).
+# The second edition's budget, shared by every sweep (python study/reproduce.py; make reproduce).
 # 10x the first edition's frames; the paper's network (model.backbone auto: the grid net on maze and
 # Pac-Man, the image net on MiniWorld) and each env's own collection (maze: 16 boards, Pac-Man: 4).
 total_frames: 50000

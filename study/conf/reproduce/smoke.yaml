@@ -1,6 +1,6 @@
 # @package _global_
 # Not part of the study: two tiny maze runs that check the study's machinery end to end
-# (python benchmarks/reproduce.py --only smoke --runs /tmp/smoke/runs --work /tmp/smoke/work --out /tmp/smoke/out).
+# (python study/reproduce.py --only smoke --runs /tmp/smoke/runs --work /tmp/smoke/work --out /tmp/smoke/out).
 defaults:
   - _dqn
 total_frames: 320

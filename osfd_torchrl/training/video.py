@@ -29,8 +29,12 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from ..envs.pacman.observe import board_channels, render_rgb
+from ..envs.pacman.torchrl_env import PacmanTorchEnv
 from ..errors import ConfigError
+from ..extras import missing_modules
 from ..modules.diagnostics import find_cores
+from .run_dir import replace_atomically
 
 VIDEO_FORMATS = ("gif", "mp4")
 MIN_WIDTH = 256  # pictures are scaled up by a whole factor to at least this width
@@ -56,8 +60,6 @@ def _outline(img: np.ndarray, top: int, left: int, bottom: int, right: int, colo
 
 def pacman_frame(env, board: int = 0, cell: int = 16) -> np.ndarray:
     """Board ``board`` of a ``PacmanTorchEnv``, ``uint8 [H*cell, W*cell, 3]``, its observation window outlined."""
-    from ..envs.pacman.observe import board_channels, render_rgb
-
     e, b = env.engine, slice(board, board + 1)
     ch = board_channels(e.walls, e.food[b], e.capsules[b], e.pacman[b], e.ghost_cells()[b], e.gscared[b])[0]
     img = render_rgb(ch, cell)
@@ -78,11 +80,12 @@ def frame_source(env) -> Callable[[TensorDictBase], np.ndarray]:
 
     Raises ``VideoUnavailable`` for an env of no family with frames (see the module docstring).
     """
-    from ..envs.maze.batched import BatchedMazeEnv
-    from ..envs.maze.env import MazeEnv
-    from ..envs.pacman.torchrl_env import PacmanTorchEnv
-
     base = getattr(env, "base_env", env)
+    if not missing_modules("maze"):  # a maze env exists only where MuJoCo (the maze extra) does
+        from ..envs.maze.batched import BatchedMazeEnv
+        from ..envs.maze.env import MazeEnv
+    else:
+        BatchedMazeEnv = MazeEnv = type(None)  # noqa: N806 - matches no env
     if isinstance(base, BatchedMazeEnv):
         return lambda td: base.render(0)
     if isinstance(base, PacmanTorchEnv):
@@ -205,9 +208,7 @@ def _mp4_plugin() -> str | None:
 
 def write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
     """``frames`` (equal ``uint8 [H, W, 3]``) to ``path`` (``.gif`` or ``.mp4``), replaced whole."""
-    import imageio.v3 as iio
-
-    from ..training.run_dir import replace_atomically
+    import imageio.v3 as iio  # the video extra (validate_config checks it for eval.video)
 
     path = Path(path)
     stack = np.stack(frames)

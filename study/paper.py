@@ -16,16 +16,18 @@ paper's radius and noise claims as differences of differences. Sections whose da
 
 from __future__ import annotations
 
+import functools
 from collections import Counter, defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from .behaviour import MIN_DISTINCT, replays, top_action_share
-from .collect import RandomBaseline, Run, find_random, find_runs
-from .efficiency import (
+from osfd_torchrl.report.behaviour import MIN_DISTINCT, replays, top_action_share
+from osfd_torchrl.report.collect import RandomBaseline, Run, find_random, find_runs
+from osfd_torchrl.report.efficiency import (
     CENSORED,
     HOLD,
     LATE,
@@ -41,71 +43,72 @@ from .efficiency import (
     threshold_notes,
     thresholds,
 )
-from .stats import MARGINS, Contrast, holm, margin_for, verdict, welch_contrast
-from .tables import _table, cell_values, final_mean, fmt_value, grouped, mean_std, setting, sweep_cells
+from osfd_torchrl.report.stats import MARGINS, Contrast, holm, margin_for, verdict, welch_contrast
+from osfd_torchrl.report.tables import (
+    _table,
+    cell_values,
+    final_mean,
+    fmt_value,
+    grouped,
+    mean_std,
+    setting,
+    sweep_cells,
+)
 
-# (our env label, our method label) -> (paper mean, paper std, where in the paper)
-MAZE = {"u_shape": (0.936, 0.015, 0.309, 0.260, 0.014, 0.001, 1.021, 0.015),
-        "s_shape": (0.945, 0.031, 0.650, 0.128, 0.927, 0.026, 0.999, 0.003),
-        "spiral": (0.890, 0.017, 0.668, 0.208, 0.864, 0.016, 1.027, 0.004),
-        "room": (0.653, 0.175, 0.732, 0.251, 0.682, 0.124, 0.781, 0.081)}
-PACMAN = {"pacman-smallGrid r=1": (-436.44, 14.56, -420.33, 27.93, -459.91, 33.74, -272.91, 35.34),
-          "pacman-mediumClassic r=1": (-11.63, 16.73, 13.22, 58.29, -29.75, 4.63, 125.97, 8.30),
-          "pacman-capsuleClassic r=1 noise=0.1": (-468.83, 1.78, -461.63, 18.44, -469.05, 5.72, -458.26, 1.79),
-          "pacman-capsuleClassic r=1 noise=0.3": (-461.55, 0.53, -442.72, 8.06, -455.99, 0.23, -459.23, 0.62),
-          "pacman-capsuleClassic r=1 noise=0.5": (-492.57, 0.72, -522.10, 15.89, -471.49, 0.03, -474.12, 1.16)}
-DQN_METHODS = ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)", "dqn-osfd")
-# Table 3(b): fixed tau 0.1 / 0.5 / 0.9 (OSFD-DQN w/o REPC); its adaptive column equals table 3(a)'s OSFD-DQN.
-TAU = {"maze-s_shape r=1": (0.913, 0.961, 0.935), "maze-u_shape r=1": (0.841, 0.952, 0.901),
-       "maze-spiral r=1": (0.878, 0.967, 0.894), "pacman-mediumClassic r=1": (87.29, 108.41, 95.98)}
-TAU_STD = {"pacman-mediumClassic r=1": (4.88, 5.20, 13.45)}
-# Table 2, PPO columns.
-PPO = {"maze-s_shape r=1": (2.374, 0.311, 2.988, 0.012), "maze-u_shape r=1": (1.640, 0.225, 2.031, 0.078),
-       "pacman-mediumClassic r=1": (643.75, 37.12, 695.81, 35.06),
-       # DeepMind Lab rows; ours are the MiniWorld stand-ins (envs.dmlab), not the same tasks or scales
-       "dmlab-nav_maze_random_goal": (23.42, 5.83, 25.77, 3.75), "dmlab-nav_maze_static": (42.81, 18.51, 51.20, 5.91),
-       "dmlab-seekavoid_arena": (65.65, 7.58, 64.88, 2.21), "dmlab-stairway_to_melon": (128.54, 21.92, 142.24, 18.70)}
-# Table 1: training time in hours (DQN, DRQN, DSQN, OSFD-DQN).
-PAPER_HOURS = {"pacman-mediumClassic r=1": (5.8, 8.2, 12.6, 3.7), "maze-s_shape r=1": (3.1, 5.9, 9.7, 2.4)}
-# Table 1: energy per decision in µJ (DQN, DRQN, DSQN, OSFD-DQN), the same for every environment.
-PAPER_ENERGY = {"dqn-ann": 2.85, "dqn-drqn": 7.68, "dqn-snn (T=4)": 0.336, "dqn-osfd": 0.084}
+# The paper's numbers, one row per table cell with named columns (env and method as the report labels them).
+TABLES = Path(__file__).with_name("paper_tables.yaml")
+DQN_METHODS = ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)", "dqn-osfd")  # the paper's DQN, DRQN, DSQN, OSFD-DQN
+OSFD_METHODS = ("dqn-osfd", "ppo-osfd")
+
+
+@functools.cache
+def paper_tables() -> dict[str, list[dict]]:
+    """``paper_tables.yaml``: ``final_return`` (table, env, method, mean, std), ``training_hours`` (table 1:
+    env, method, hours) and ``energy_uj`` (table 1: method, uj)."""
+    data = yaml.safe_load(TABLES.read_text())
+    want = {"final_return": {"table", "env", "method", "mean", "std"}, "training_hours": {"env", "method", "hours"},
+            "energy_uj": {"method", "uj"}}
+    for key, columns in want.items():
+        rows = data.get(key) if isinstance(data, dict) else None
+        if not isinstance(rows, list) or not all(isinstance(r, dict) and set(r) == columns for r in rows):
+            raise ValueError(f"{TABLES}: {key} must be a list of rows with the columns {sorted(columns)}")
+    return data
 
 
 def paper_cells() -> dict[tuple[str, str], tuple[float, float | None, str]]:
-    cells: dict[tuple[str, str], tuple[float, float | None, str]] = {}
-    for task, vals in MAZE.items():
-        for i, method in enumerate(DQN_METHODS):
-            cells[(f"maze-{task} r=1", method)] = (vals[2 * i], vals[2 * i + 1], "table 3(a)")
-    for env, vals in PACMAN.items():
-        for i, method in enumerate(DQN_METHODS):
-            cells[(env, method)] = (vals[2 * i], vals[2 * i + 1], "table 3(a)")
-    for env, vals in TAU.items():
-        stds = TAU_STD.get(env, (None, None, None))
-        for tau, v, s in zip((0.1, 0.5, 0.9), vals, stds):
-            cells[(env, f"dqn-osfd_fixed (tau={tau})")] = (v, s, "table 3(b)")
-    for env, (m0, s0, m1, s1) in PPO.items():
-        cells[(env, "ppo-ann")] = (m0, s0, "table 2")
-        cells[(env, "ppo-osfd")] = (m1, s1, "table 2")
-    return cells
+    """(env, method) -> (the paper's mean, its std or None, "table <n>")."""
+    return {(r["env"], r["method"]): (r["mean"], r["std"], f"table {r['table']}")
+            for r in paper_tables()["final_return"]}
+
+
+def paper_hours() -> dict[str, tuple[float, ...]]:
+    """Table 1's training hours per env, in ``DQN_METHODS`` order."""
+    rows = paper_tables()["training_hours"]
+    hours = {(r["env"], r["method"]): r["hours"] for r in rows}
+    return {env: tuple(hours[(env, m)] for m in DQN_METHODS) for env in dict.fromkeys(r["env"] for r in rows)}
+
+
+def paper_energy() -> dict[str, float]:
+    """Table 1's energy per decision in µJ per method (the same for every environment)."""
+    return {r["method"]: r["uj"] for r in paper_tables()["energy_uj"]}
 
 
 def paper_claims() -> list[tuple[str, str, str]]:
     """(env, the better method per the paper, the other) for each OSFD-vs-baseline pair of the paper's tables
-    (3(a), 3(b), 2) in the envs we run: 46 orderings.
+    (3(a), 3(b), 2) in the envs we run: 46 orderings. Each row of another method is paired with the OSFD
+    method of its algorithm in the same env (table 3(b)'s fixed taus with table 3(a)'s adaptive OSFD-DQN).
 
     The better one is whichever the paper's table puts higher (the paper's OSFD does not win every cell).
     Orderings only the text implies (DQN at mediumClassic r=2, tau on the room maze: no numbers in the
     paper; the first edition counted them, 52 in all) are not claims here.
     """
     paper = paper_cells()
-    pairs = []
-    for env in [f"maze-{t} r=1" for t in MAZE] + list(PACMAN):
-        pairs += [(env, "dqn-osfd", other) for other in ("dqn-ann", "dqn-drqn", "dqn-snn (T=4)")]
-    for env in TAU:
-        pairs += [(env, "dqn-osfd", f"dqn-osfd_fixed (tau={tau})") for tau in (0.1, 0.5, 0.9)]
-    pairs += [(env, "ppo-osfd", "ppo-ann") for env in PPO]
     claims = []
-    for env, osfd, other in pairs:
+    for r in paper_tables()["final_return"]:
+        if r["method"] in OSFD_METHODS:
+            continue
+        env, other = r["env"], r["method"]
+        osfd = "ppo-osfd" if other.startswith("ppo-") else "dqn-osfd"
         a, b = paper.get((env, osfd)), paper.get((env, other))
         claims.append((env, other, osfd) if a and b and b[0] > a[0] else (env, osfd, other))
     return claims
@@ -183,7 +186,7 @@ def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool)
 
 
 # The study's first stage: 5 seeds a cell. Cells whose orderings it left unresolved got more seeds
-# (benchmarks/reproduce_more_seeds.yaml); the verdict at the first seeds stays beside the final one.
+# (study/reproduce_more_seeds.yaml); the verdict at the first seeds stays beside the final one.
 FIRST_SEEDS = 5
 
 
@@ -266,7 +269,7 @@ SAME_SEEDS = ("Seconds are compared only on the seeds every method of the env ra
 
 def _training_time_section(runs: list[Run]) -> list[str]:
     rows, seeds_of = [], {}
-    for env, hours in PAPER_HOURS.items():
+    for env, hours in paper_hours().items():
         same, seeds_of[env] = _same_session_runs(runs, env)
         walls = {m: [r.eval["wall_time"] for r in same if r.method == m and "wall_time" in r.eval]
                  for m in DQN_METHODS}
@@ -314,12 +317,12 @@ def censored_judge(slower: list[Reach], faster: list[Reach]) -> Judged:
 def _time_to_threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
     """Table 1's "trains faster" as training seconds to the cell's threshold, and OSFD's lead judged."""
     rows, claims, verdicts, seeds_of = [], [], [], {}
-    for env, hours in PAPER_HOURS.items():
+    for env, hours in paper_hours().items():
         if ths.get(env) and ths[env].value is not None:
             same, seeds_of[env] = _same_session_runs(runs, env)
             more = _wall_to_threshold(env, hours, reaches(same, ths))
             rows, claims, verdicts = rows + more[0], claims + more[1], verdicts + more[2]
-    notes = [f"- `{env}`: {ths[env].how}" for env in PAPER_HOURS if env in ths and ths[env].value is None]
+    notes = [f"- `{env}`: {ths[env].how}" for env in paper_hours() if env in ths and ths[env].value is None]
     if not rows and not notes:
         return []
     parts = ["## Training time to the threshold (table 1, \"trains faster\")", "",
@@ -343,20 +346,20 @@ def _energy_section(runs: list[Run]) -> list[str]:
     energy: dict[tuple[str, str], list[float]] = defaultdict(list)
     for r in runs:
         env = r.config["env"]
-        if (r.finished and "energy" in r.eval and r.method in PAPER_ENERGY and env.get("radius") == 1
+        if (r.finished and "energy" in r.eval and r.method in paper_energy() and env.get("radius") == 1
                 and not env.get("noise")):
             domain = env.get("kind", r.env_base)
             energy[(domain, r.method)].append(r.eval["energy"]["energy_pj_per_decision"] * 1e-6)
     rows = []
     for domain in sorted({d for d, _ in energy}):
         ann = energy.get((domain, "dqn-ann"))
-        for method, paper_uj in PAPER_ENERGY.items():
+        for method, paper_uj in paper_energy().items():
             if not energy.get((domain, method)):
                 continue
             ours = float(np.mean(energy[(domain, method)]))
             ratio = f"{ours / np.mean(ann):.3f}" if ann else "-"
             rows.append([domain, method, f"{ours:.4f}", ratio, f"{paper_uj}",
-                         f"{paper_uj / PAPER_ENERGY['dqn-ann']:.3f}"])
+                         f"{paper_uj / paper_energy()['dqn-ann']:.3f}"])
     if not rows:
         return []
     return ["## Energy per decision (DQN runs at radius 1 without noise, evaluation episodes, measured spikes)", "",

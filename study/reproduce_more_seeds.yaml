@@ -3,7 +3,7 @@
 # `seeds` seeds. Chosen once, from comparison.md at 500 runs (commit 41ebddf), before any of these
 # extra seeds ran, and not revised as they land (no stopping when an interval clears). comparison.md
 # shows each ordering's verdict at seeds 0-4 beside the one at all seeds: the second look is visible.
-# benchmarks/reproduce.py runs these after every sweep's own seeds, seed by seed across all the cells.
+# study/reproduce.py runs these after every sweep's own seeds, seed by seed across all the cells.
 # A cell is named as progress.md names it (its overrides sorted, without the seed).
 seeds: 10
 cells:

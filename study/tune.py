@@ -1,21 +1,21 @@
-"""The tuning protocol (``benchmarks/tuning/protocol.yaml``), run in parts: every method's open choices
+"""The tuning protocol (``study/tuning/protocol.yaml``), run in parts: every method's open choices
 picked by one fixed design, the same number of configurations for every method, on development cells and
 seeds that no study edition uses.
 
 Each method's trials are a two-level factorial design over its factors (full, or a regular fraction whose
 generated factors the protocol names); each trial runs on every cell and seed of its method. Runs train
 as the study's do (``reproduce.py``'s runner: a scratch work dir, checkpoints, resume after a kill) and
-their small files are committed under ``--runs`` (default ``benchmarks/results/tuning/runs/``). A call
+their small files are committed under ``--runs`` (default ``study/results/tuning/runs/``). A call
 runs what is missing, seed-major, then trial by trial with the methods interleaved (a part cut short
 leaves every method with as many trials as the others, to one), until ``--max-hours``; then it writes
 ``results.md`` (per method and trial: each cell's normalised AUC, the objective, the greedy curve's
 late-half spread, the final greedy return; the winner marked once a method's trials are all done) and,
-for every method whose trials are all done, ``conf/tuned/<method>.yaml``.
+for every method whose trials are all done, ``osfd_torchrl/conf/tuned/<method>.yaml``.
 
 Usage:
-    python benchmarks/tune.py --max-hours 2        # the next part
-    python benchmarks/tune.py --report-only        # results.md and conf/tuned/ from the committed trials
-    python benchmarks/tune.py --list               # every planned run and its command
+    python study/tune.py --max-hours 2        # the next part
+    python study/tune.py --report-only        # results.md and osfd_torchrl/conf/tuned/ from the committed trials
+    python study/tune.py --list               # every planned run and its command
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reproduce  # noqa: E402 - the study's runner, shared
 
 ROOT = reproduce.ROOT
-PROTOCOL = ROOT / "benchmarks" / "tuning" / "protocol.yaml"
-TUNED = ROOT / "conf" / "tuned"
+PROTOCOL = ROOT / "study" / "tuning" / "protocol.yaml"
+TUNED = ROOT / "osfd_torchrl" / "conf" / "tuned"  # the package's: +tuned=<method> works from an installed wheel
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,11 @@ class TrialRun:
 
     @property
     def command(self) -> str:
+        return " ".join([reproduce.TRAIN, reproduce.SEARCH_PATH, f"+reproduce={self.sweep}", *self.overrides,
+                         *self.extra])
+
+    @property
+    def legacy_command(self) -> str:
         return " ".join([reproduce.TRAIN, f"+reproduce={self.sweep}", *self.overrides, *self.extra])
 
 
@@ -84,8 +89,8 @@ def load_protocol(path: Path = PROTOCOL) -> dict:
         for key in ("sweep", "cells", "fixed", "factors"):
             if key not in spec:
                 raise ProtocolError(f"error: {path}: methods.{m} has no {key}")
-        if not (ROOT / "conf" / "reproduce" / f"{spec['sweep']}.yaml").exists():
-            raise ProtocolError(f"error: {path}: methods.{m}.sweep={spec['sweep']}: no conf/reproduce/"
+        if not (reproduce.STUDY_CONF / "reproduce" / f"{spec['sweep']}.yaml").exists():
+            raise ProtocolError(f"error: {path}: methods.{m}.sweep={spec['sweep']}: no study/conf/reproduce/"
                                 f"{spec['sweep']}.yaml")
         if spec["cells"] not in p["cells"]:
             raise ProtocolError(f"error: {path}: methods.{m}.cells={spec['cells']}: not one of {sorted(p['cells'])}")
@@ -182,8 +187,8 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
     """``results.md`` and each complete method's winning trial."""
     bounds = protocol["bounds"]
     planned = plan(protocol)
-    lines = ["# Tuning results", "", "Written by `python benchmarks/tune.py` from the committed trials under "
-             f"`{reproduce._shown(runs_dir)}`; the protocol: `benchmarks/tuning/protocol.yaml`. Objective: the mean "
+    lines = ["# Tuning results", "", "Written by `python study/tune.py` from the committed trials under "
+             f"`{reproduce._shown(runs_dir)}`; the protocol: `study/tuning/protocol.yaml`. Objective: the mean "
              "normalised AUC of the greedy evaluation return over the method's cells and seeds (higher is better); "
              "spread: the std of the greedy curve over the last half of training, normalised alike (lower is "
              "steadier); flips: how often the greedy curve crosses the normalised midpoint 0.5 between "
@@ -236,7 +241,7 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
 
 
 def tuned_config(protocol: dict, method: str, trial: int) -> str:
-    """``conf/tuned/<method>.yaml``: the winning trial as a global config (``+tuned=<method>``)."""
+    """``osfd_torchrl/conf/tuned/<method>.yaml``: the winning trial as a global config (``+tuned=<method>``)."""
     settings = trial_settings(protocol, method, design(protocol, method)[trial])
     groups = [s for s in settings if "." not in s.split("=", 1)[0]]
     values: dict = {}
@@ -250,17 +255,17 @@ def tuned_config(protocol: dict, method: str, trial: int) -> str:
             node = node.setdefault(p, {})
         node[leaf] = yaml.safe_load(value)
     head = ["# @package _global_",
-            f"# {method}: trial {trial} of benchmarks/tuning/protocol.yaml, the tuning's winner",
-            "# (benchmarks/results/tuning/results.md). Written by benchmarks/tune.py; do not edit by hand.",
+            f"# {method}: trial {trial} of study/tuning/protocol.yaml, the tuning's winner",
+            "# (study/results/tuning/results.md). Written by study/tune.py; do not edit by hand.",
             "defaults:"] + [f"  - override /{g.split('=')[0]}: {g.split('=')[1]}" for g in groups]
     return "\n".join(head) + "\n" + yaml.safe_dump(values, sort_keys=True)
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default=str(ROOT / "benchmarks" / "results" / "tuning" / "runs"))
+    parser.add_argument("--runs", default=str(ROOT / "study" / "results" / "tuning" / "runs"))
     parser.add_argument("--work", default=str(ROOT / "multirun" / "tuning"), help="runs train here")
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "tuning"))
+    parser.add_argument("--out", default=str(ROOT / "study" / "results" / "tuning"))
     parser.add_argument("--protocol", default=str(PROTOCOL))
     parser.add_argument("--tuned", default=str(TUNED), help="where the winners' configs are written")
     parser.add_argument("--where", default="", help="only runs with these overrides, e.g. model=osfd")

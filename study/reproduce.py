@@ -1,26 +1,29 @@
 """The reproduction study (``make reproduce``), finished in parts: the paper's tables re-run run by run.
 
-Each sweep config under ``conf/reproduce/`` is a product of Hydra overrides (``env: a,b``, ``seed: range(5)``);
+Each sweep config under ``study/conf/reproduce/`` (found through ``hydra.searchpath``: the study's configs
+are not the package's) is a product of Hydra overrides (``env: a,b``, ``seed: range(5)``);
 it expands into runs, each named by its overrides (``env=u_shape,model=osfd,seed=0``, Hydra's
 ``override_dirname``). A run trains in a scratch directory (``--work``, default ``multirun/reproduce/``; it
 checkpoints, so a killed run resumes there) and, once it has finished, its small files (``config.yaml``,
 ``run.json``, ``metrics.csv``, ``eval_curve.csv``, ``eval.json``; not checkpoints, buffers or membranes) are
-copied under ``--runs`` (default ``benchmarks/results/reproduction/runs/<sweep>/<run>/``), which is committed.
+copied under ``--runs`` (default ``study/results/reproduction/runs/<sweep>/<run>/``), which is committed.
 A run whose files are there is done: the next call runs only what is missing, sweep by sweep in the order
 of the paper's tables and seed by seed within a sweep (so a part cut short leaves a sweep's cells with as
-many seeds as each other), then the extra seeds ``benchmarks/reproduce_more_seeds.yaml`` lists for the cells
+many seeds as each other), then the extra seeds ``study/reproduce_more_seeds.yaml`` lists for the cells
 of orderings the sweeps' own seeds left unresolved (the study's second stage, seed by seed across them), until
 ``--max-hours`` has passed (no run starts after it; running ones finish). Then the report is rebuilt from
 everything under ``--runs`` (``python -m osfd_torchrl.report``, ``comparison.md``) and ``progress.md``
 lists every cell's finished seeds against the plan.
 
-Every committed run re-runs alone from the ``command`` in its ``run.json``.
+Every committed run re-runs alone, from the repository's root, with the ``command`` in its ``run.json``
+(runs committed before the study had its own folder record it without ``hydra.searchpath=[file://study/conf]``:
+add it; ``is_done`` takes either form).
 
 Usage:
-    python benchmarks/reproduce.py --max-hours 2                # the next ~2 h part of the study
-    python benchmarks/reproduce.py --only maze_dqn --jobs 2     # one sweep
-    python benchmarks/reproduce.py --report-only                # rebuild the report from committed runs
-    python benchmarks/reproduce.py --launcher submitit_slurm hydra.launcher.partition=cpu --jobs 64
+    python study/reproduce.py --max-hours 2                # the next ~2 h part of the study
+    python study/reproduce.py --only maze_dqn --jobs 2     # one sweep
+    python study/reproduce.py --report-only                # rebuild the report from committed runs
+    python study/reproduce.py --launcher submitit_slurm hydra.launcher.partition=cpu --jobs 64
 Extra ``key=value`` arguments are passed to every run (Hydra overrides) and become part of its command: a
 committed run made with other overrides is not taken as done (name another ``--runs`` for such a study).
 """
@@ -49,8 +52,11 @@ SWEEPS = ("maze_dqn", "maze_tau", "maze_tau_max", "pacman_dqn", "pacman_tau", "p
           "maze_radius", "pacman_radius", "dmlab_ppo", "pacman_noise_contest")
 KEEP = ("config.yaml", "run.json", "metrics.csv", "eval_curve.csv", "eval.json")  # what is committed of a run
 TRAIN = "python -m osfd_torchrl.train"
+STUDY_CONF = ROOT / "study" / "conf"
+# The sweeps' configs, for a run started at ROOT (a relative path: the recorded command re-runs on any checkout)
+SEARCH_PATH = "hydra.searchpath=[file://study/conf]"
 # The cells taken past their sweep's own seeds (the study's second stage), and to how many.
-MORE_SEEDS = ROOT / "benchmarks" / "reproduce_more_seeds.yaml"
+MORE_SEEDS = ROOT / "study" / "reproduce_more_seeds.yaml"
 
 
 @dataclass(frozen=True)
@@ -76,12 +82,17 @@ class PlannedRun:
     @property
     def command(self) -> str:
         """What ``run.json`` records: the command that re-runs this run alone."""
+        return " ".join([TRAIN, SEARCH_PATH, f"+reproduce={self.sweep}", *self.overrides, *self.extra])
+
+    @property
+    def legacy_command(self) -> str:
+        """The command a run committed before the study's own folder recorded (no search path)."""
         return " ".join([TRAIN, f"+reproduce={self.sweep}", *self.overrides, *self.extra])
 
 
 def sweep_params(name: str) -> dict[str, str]:
     """The ``hydra.sweeper.params`` of one sweep config."""
-    path = ROOT / "conf" / "reproduce" / f"{name}.yaml"
+    path = STUDY_CONF / "reproduce" / f"{name}.yaml"
     if not path.exists():
         valid = ", ".join(SWEEPS)
         raise SystemExit(f"error: no sweep config {path.relative_to(ROOT)} (valid sweeps: {valid})")
@@ -107,7 +118,7 @@ def plan(names: list[str], seeds: int | None = None, extra: tuple[str, ...] = ()
     for name in names:
         params = sweep_params(name)
         if "seed" not in params:
-            raise SystemExit(f"error: conf/reproduce/{name}.yaml sweeps no seed (a cell needs seeds)")
+            raise SystemExit(f"error: study/conf/reproduce/{name}.yaml sweeps no seed (a cell needs seeds)")
         if seeds is not None:
             params["seed"] = f"range({seeds})"
         own = sorted((PlannedRun(name, o, extra) for o in expand(params)), key=lambda r: r.seed)  # stable
@@ -175,7 +186,7 @@ def select(runs: list[PlannedRun], where: str) -> list[PlannedRun]:
 def sweep_settings(name: str) -> dict[str, object]:
     """The values a sweep file sets (``total_frames``, ``eval.interval``, ``algo.eps_decay_frames``, ...),
     its defaults chain (``_dqn``, ``_budget``) first, Hydra's own keys left out."""
-    path = ROOT / "conf" / "reproduce" / f"{name}.yaml"
+    path = STUDY_CONF / "reproduce" / f"{name}.yaml"
     data = yaml.safe_load(path.read_text()) or {}
     out: dict[str, object] = {}
     for entry in data.get("defaults", []):
@@ -214,7 +225,7 @@ def is_done(run: PlannedRun, runs_dir: Path, quiet: bool = False) -> bool:
     except (json.JSONDecodeError, yaml.YAMLError, UnicodeDecodeError, AttributeError):
         recorded, committed = None, None
     why = None
-    if recorded != run.command:
+    if recorded not in (run.command, run.legacy_command):
         why = f"made by `{recorded}`, not `{run.command}`"
     elif not isinstance(committed, dict):
         why = "its config.yaml is not a config"
@@ -260,7 +271,7 @@ def train_command(run: PlannedRun, work: Path, launcher: str | None) -> list[str
     else:
         if work.exists():  # killed before its first checkpoint: set aside (never deleted), start over
             work.rename(work.with_name(f"{work.name}.killed-{time.strftime('%Y%m%d-%H%M%S')}"))
-        body = [f"+reproduce={run.sweep}", *run.overrides, *run.extra]
+        body = [SEARCH_PATH, f"+reproduce={run.sweep}", *run.overrides, *run.extra]
         if launcher is None:
             body.append(f"hydra.run.dir={_quoted(work)}")
     if launcher is None:
@@ -342,7 +353,7 @@ def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Pa
         returns, successes = result["returns"], result.get("successes", [])
         out = {"env": label, "policy": "uniform random actions", "episodes": episodes, "max_steps": cap,
                "returns": returns, "seed": EVAL_SEED_OFFSET, "config_from": _shown(run_dir),
-               "command": "python benchmarks/reproduce.py"}
+               "command": "python study/reproduce.py"}
         if successes:
             out["successes"] = successes
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -410,9 +421,11 @@ def _cost_key(run: PlannedRun) -> tuple[str, str, str]:
 
 @functools.cache
 def _env_kind(env: str) -> str:
-    """The family an env config extends (``conf/env/s_shape.yaml`` -> ``maze``), read once per env."""
+    """The family an env config extends (``env/s_shape.yaml`` -> ``maze``), read once per env."""
+    from osfd_torchrl.training.config import CONFIG_DIR
+
     try:
-        defaults = (yaml.safe_load((ROOT / "conf" / "env" / f"{env}.yaml").read_text()) or {}).get("defaults", [])
+        defaults = (yaml.safe_load((CONFIG_DIR / "env" / f"{env}.yaml").read_text()) or {}).get("defaults", [])
     except (OSError, yaml.YAMLError, AttributeError):
         defaults = []
     return next((d for d in defaults if isinstance(d, str) and d != "_self_"), env)
@@ -432,10 +445,10 @@ def _shown(path: Path) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default=str(ROOT / "benchmarks" / "results" / "reproduction" / "runs"),
+    parser.add_argument("--runs", default=str(ROOT / "study" / "results" / "reproduction" / "runs"),
                         help="finished runs' small files (committed)")
     parser.add_argument("--work", default=str(ROOT / "multirun" / "reproduce"), help="runs train here")
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "reproduction"))
+    parser.add_argument("--out", default=str(ROOT / "study" / "results" / "reproduction"))
     parser.add_argument("--only", default=",".join(SWEEPS), help="comma-separated sweeps (default: all)")
     parser.add_argument("--where", default="", help="only runs with these overrides, e.g. env=s_shape,model=osfd")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time")
@@ -477,7 +490,7 @@ def main(argv: list[str] | None = None) -> None:
     random_baselines(runs_dir, args.random_episodes)
     subprocess.run([sys.executable, "-m", "osfd_torchrl.report", _shown(runs_dir), "--out", str(out)],
                    cwd=ROOT, check=True)
-    from osfd_torchrl.report.paper import write_comparison
+    from paper import write_comparison
 
     path = write_comparison(runs_dir, out)
     print(f"[reproduce] progress: {out / 'progress.md'}; comparison with the paper: {path}")
