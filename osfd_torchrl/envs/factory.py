@@ -50,6 +50,7 @@ from torchrl.envs.gym_like import default_info_dict_reader
 from ..extras import require_extra
 from .dmlab import LEVEL_NAMES
 from .gym_batched import BatchedGymEnv, supports
+from .kinds import ENV_KINDS, FACTORY_KINDS
 from .maze.maps import MAZE_TASKS
 from .pacman.torchrl_env import PacmanTorchEnv
 
@@ -107,8 +108,8 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
     if int(num_envs) != num_envs or num_envs < 1:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs}")
     kind, _, arg = name.partition(":")
-    if kind in ("maze", "dmlab") and arg:
-        require_extra(kind, f"env {name!r}")  # one line naming the extra, before anything is built
+    if kind in ENV_KINDS and ENV_KINDS[kind].extra and arg:
+        require_extra(ENV_KINDS[kind].extra, f"env {name!r}")  # one line naming the extra, before anything is built
     frame_stack = int(options.pop("frame_stack", 1) or 1) if kind == "dmlab" else 1
     if frame_stack < 1:
         raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
@@ -125,7 +126,7 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
 
         base = BatchedMazeEnv(arg, num_envs=int(num_envs), seed=seed, **options)
         native = True
-    elif kind not in ("maze", "pacman", "dmlab") and not parallel and supports(name, options):
+    elif kind not in FACTORY_KINDS and not parallel and supports(name, options):
         base = BatchedGymEnv(name, num_envs=int(num_envs), seed=seed, **options)
         native = True
     else:
@@ -137,14 +138,14 @@ def make_env(name: str, *, num_envs: int = 1, seed: int | None = 0, parallel: bo
             if arg not in LEVEL_NAMES:
                 raise ValueError(f"unknown dmlab level {arg!r}; valid levels: {', '.join(LEVEL_NAMES)}")
             build = functools.partial(_dmlab_env, arg)
-        elif kind in ("maze", "pacman", "dmlab"):
+        elif kind in FACTORY_KINDS:
             raise ValueError(f"{name!r}: give the task after the colon, e.g. 'maze:u_shape', 'pacman:mediumClassic' "
                              "or 'dmlab:nav_maze_static'")
         else:
             build = functools.partial(_gym_env, name)
         if num_envs == 1:
             base = build(seed, options)
-        elif kind not in ("maze", "pacman", "dmlab") and not parallel:
+        elif kind not in FACTORY_KINDS and not parallel:
             base = _gym_vector_env(name, num_envs, seed, options)
         else:
             fns = [functools.partial(build, None if seed is None else seed + i, options) for i in range(num_envs)]

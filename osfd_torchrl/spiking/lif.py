@@ -33,6 +33,28 @@ PSI_READINGS = ("current_bias", "synaptic", "input")
 LEGACY_PSI = "current_bias"  # what a run whose config predates model.psi used
 
 
+# Each LIF value's range: (low, high, low excluded). LIFParameters checks them, and so does the training
+# config's check (training/validate.py) for the model.* keys of the same names: one table for both.
+LIF_RANGES: dict[str, tuple[float, float | None, bool]] = {
+    "threshold": (0.0, None, True),
+    "tau": (0.0, 1.0, False),
+    "tau_min": (0.0, 1.0, False),
+    "tau_max": (0.0, 1.0, False),
+    "cos_center": (-1.0, 1.0, False),  # a cosine
+}
+
+
+def in_range(name: str, value: float) -> bool:
+    lo, hi, lo_open = LIF_RANGES[name]
+    return (value > lo if lo_open else value >= lo) and (hi is None or value <= hi)
+
+
+def range_text(name: str) -> str:
+    """``"be > 0"``, ``"lie in [0, 1]"``: what ``LIF_RANGES`` allows, in words."""
+    lo, hi, lo_open = LIF_RANGES[name]
+    return f"be {'>' if lo_open else '>='} {lo:g}" if hi is None else f"lie in [{lo:g}, {hi:g}]"
+
+
 @dataclass(frozen=True)
 class LIFParameters:
     """The neuron's constants, one frozen object (like Norse's ``LIFParameters``); validated here.
@@ -66,13 +88,10 @@ class LIFParameters:
             object.__setattr__(self, name, float(value))
         for name in ("adaptive", "detach_reset"):
             object.__setattr__(self, name, bool(getattr(self, name)))
-        if not self.threshold > 0:
-            raise ValueError(f"threshold must be > 0, got {self.threshold}")
-        if not 0.0 <= self.tau <= 1.0:
-            raise ValueError(f"tau must lie in [0, 1], got {self.tau}")
+        for name in LIF_RANGES:
+            if not in_range(name, getattr(self, name)):
+                raise ValueError(f"{name} must {range_text(name)}, got {getattr(self, name)}")
         check_tau_range(self.tau_min, self.tau_max)
-        if not -1.0 <= self.cos_center <= 1.0:
-            raise ValueError(f"cos_center must lie in [-1, 1] (a cosine), got {self.cos_center}")
         if self.psi not in PSI_READINGS:
             raise ValueError(f"psi must be one of {PSI_READINGS}, got {self.psi!r}")
 

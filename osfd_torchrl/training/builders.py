@@ -9,6 +9,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ..envs import make_env
+from ..envs.kinds import ENV_KINDS
 from ..errors import ConfigError
 from ..models import FAMILIES, make_model
 from ..models.firing_init import INIT_KEYS
@@ -18,26 +19,20 @@ MODEL_KEYS = ("family", "backbone", "hidden_sizes")
 
 
 def env_kwargs(env_cfg: DictConfig, *, continuous: bool = False) -> tuple[str, dict[str, Any]]:
-    """``(factory name, options)`` for ``envs.make_env``."""
-    options = env_cfg.get("options", None)
-    extra = OmegaConf.to_container(options, resolve=True) if options else {}
-    if env_cfg.kind == "maze":
-        opts = dict(radius=env_cfg.radius, frame_skip=env_cfg.frame_skip, n_actions=env_cfg.n_actions,
-                    max_steps=env_cfg.max_steps, visited=env_cfg.visited, discrete=not continuous)
-        return f"maze:{env_cfg.task}", {**opts, **extra}
-    if continuous:
+    """``(factory name, options)`` for ``envs.make_env``: the kind's record (``envs/kinds.py``) names the
+    key that picks the env and the options passed on; ``env.options`` adds keyword arguments of one's own."""
+    kind = ENV_KINDS.get(env_cfg.kind)
+    if kind is None:
+        raise ConfigError(f"env.kind must be one of {', '.join(ENV_KINDS)}, got {env_cfg.kind!r}")
+    if continuous and kind.name != "maze":
         raise ConfigError(f"algo.continuous=true needs a maze env (PointMaze forces); env {env_cfg.label} has "
                           "discrete actions only")
-    if env_cfg.kind == "pacman":
-        opts = dict(radius=env_cfg.radius, noise=env_cfg.noise, ghost_policy=env_cfg.ghost_policy,
-                    max_steps=env_cfg.max_steps)
-        return f"pacman:{env_cfg.layout}", {**opts, **extra}
-    if env_cfg.kind == "dmlab":
-        opts = dict(obs_size=env_cfg.obs_size, max_steps=env_cfg.max_steps, frame_stack=env_cfg.frame_stack)
-        return f"dmlab:{env_cfg.level}", {**opts, **extra}
-    if env_cfg.kind == "gym":
-        return env_cfg.id, extra
-    raise ConfigError(f"env.kind must be maze, pacman, dmlab or gym, got {env_cfg.kind!r}")
+    options = env_cfg.get("options", None)
+    extra = OmegaConf.to_container(options, resolve=True) if options else {}
+    opts = {o.key: env_cfg[o.key] for o in kind.options}
+    if kind.name == "maze":
+        opts["discrete"] = not continuous  # compass moves, or PointMaze's own continuous force
+    return kind.factory_name(env_cfg[kind.pick]), {**opts, **extra}
 
 
 def resolve_backbone(cfg: DictConfig) -> None:

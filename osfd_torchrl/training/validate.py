@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import re
-from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
@@ -24,10 +23,7 @@ from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
 
 from ..algorithms.ppo import minibatch_scheme
 from ..algorithms.q_learning import replay_mode
-from ..envs.dmlab import LEVEL_NAMES
-from ..envs.maze.maps import MAZE_TASKS
-from ..envs.pacman.layout import LAYOUT_NAMES
-from ..envs.pacman.rules import GHOST_POLICIES
+from ..envs.kinds import ENV_KINDS
 from ..errors import ConfigError
 from ..extras import MissingExtra, require_extra
 from ..models import FAMILIES
@@ -35,7 +31,7 @@ from ..models.backbones import BACKBONES
 from ..models.factory import FAMILY_OPTIONS
 from ..models.firing_init import INIT_CHOICES, INIT_KEYS
 from ..spiking.backend import BACKENDS, SYNAPSE_BACKENDS
-from ..spiking.lif import PSI_READINGS
+from ..spiking.lif import LIF_RANGES, PSI_READINGS
 from ..spiking.surrogate import SURROGATES
 
 Q_ALGOS = ("dqn", "ddqn", "sarsa")
@@ -44,7 +40,6 @@ DEVICE_ALLOWED = "one of cpu, cuda, cuda:N (N: a GPU index), auto (cuda where av
 _CUDA_INDEX = re.compile(r"cuda:(0|[1-9][0-9]*)")
 LOGGERS = ("csv", "tensorboard", "wandb")
 LOSSES = ("l2", "l1", "smooth_l1")  # TorchRL's distance_loss
-ENV_KINDS = ("maze", "pacman", "dmlab", "gym")
 _ABSENT = object()
 
 
@@ -218,15 +213,12 @@ def _model(r: _Reader) -> str:
     if not (isinstance(sizes, (list, ListConfig)) and len(sizes) > 0
             and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in sizes)):
         r.fail("model.hidden_sizes", sizes, "a non-empty list of integers >= 1, e.g. [512, 512]")
-    checks = {
-        "threshold": lambda k: r.number(k, 0.0, lo_open=True),
+    checks = {  # the LIF values' ranges are spiking/lif.py's LIF_RANGES, as LIFParameters checks them
+        **{name: (lambda k, lo=lo, hi=hi, lo_open=lo_open: r.number(k, lo, hi, lo_open=lo_open))
+           for name, (lo, hi, lo_open) in LIF_RANGES.items()},
         "surrogate": lambda k: r.choice(k, tuple(sorted(SURROGATES))),
         "detach_reset": r.flag,
-        "tau": lambda k: r.number(k, 0.0, 1.0),
-        "tau_min": lambda k: r.number(k, 0.0, 1.0),
-        "tau_max": lambda k: r.number(k, 0.0, 1.0),
         "beta": lambda k: r.number(k),
-        "cos_center": lambda k: r.number(k, -1.0, 1.0),
         "psi": lambda k: r.choice(k, PSI_READINGS),
         "tau_per_channel": r.flag,
         "time_steps": lambda k: r.integer(k, 1),
@@ -249,41 +241,32 @@ def _model(r: _Reader) -> str:
 
 
 def _env(r: _Reader) -> str:
-    kind = r.choice("env.kind", ENV_KINDS)
+    kind = ENV_KINDS[r.choice("env.kind", tuple(ENV_KINDS))]  # the kind's record: its key, options, ranges
     r.integer("env.num_envs", 1, optional=True)  # the env's default collector.num_envs (maze, pacman)
     options = r.get("env.options", optional=True)
     if options is not _ABSENT and options is not None and not isinstance(options, DictConfig):
         r.fail("env.options", options, "a mapping of extra env keyword arguments, e.g. {}")
-    if kind == "maze":
-        r.choice("env.task", tuple(MAZE_TASKS))
-        r.integer("env.radius", 1, 4, null=True)  # null: the full map
-        r.integer("env.frame_skip", 1)
-        r.choice("env.n_actions", (4, 8))
-        r.integer("env.max_steps", 1, null=True)  # null: the task's default
-        r.flag("env.visited")
-    elif kind == "pacman":
-        layout = r.get("env.layout")
-        if not (isinstance(layout, str) and (layout in LAYOUT_NAMES or "\n" in layout or Path(layout).is_file())):
-            r.fail("env.layout", layout, f"a layout name ({', '.join(LAYOUT_NAMES)}) or a .lay file")
-        r.integer("env.radius", 1, 4, null=True)
-        r.number("env.noise", 0.0, 1.0, hi_open=True)
-        r.choice("env.ghost_policy", GHOST_POLICIES)
-        r.integer("env.max_steps", 1)
-    elif kind == "dmlab":
-        r.choice("env.level", LEVEL_NAMES)
-        r.choice("env.obs_size", (64, 84))
-        r.integer("env.frame_stack", 1)
-        r.integer("env.max_steps", 1, null=True)  # null: the level's own budget
-    else:
-        env_id = r.get("env.id")
-        if not (isinstance(env_id, str) and env_id):
-            r.fail("env.id", env_id, "a gymnasium id, e.g. CartPole-v1")
-    return kind
+    key = f"env.{kind.pick}"
+    value = r.get(key, allowed=kind.picks)
+    if not kind.valid_pick(value):
+        r.fail(key, value, kind.picks)
+    for opt in kind.options:
+        key = f"env.{opt.key}"
+        if opt.type == "integer":
+            r.integer(key, int(opt.lo), None if opt.hi is None else int(opt.hi), null=opt.null)
+        elif opt.type == "number":
+            r.number(key, opt.lo, opt.hi, hi_open=opt.hi_open)
+        elif opt.type == "choice":
+            r.choice(key, opt.choices)
+        else:
+            r.flag(key)
+    return kind.name
 
 
 def _extras(r: _Reader, kind: str) -> None:
     """The optional dependencies the config asks for are installed (else one line naming the extra)."""
-    needs = [("env.kind", kind, kind, "the envs of this kind")] if kind in ("maze", "dmlab") else []
+    extra = ENV_KINDS[kind].extra
+    needs = [("env.kind", kind, extra, "the envs of this kind")] if extra else []
     if r.get("eval.video", optional=True) is True:
         needs.append(("eval.video", True, "video", "videos"))
     for key, value, extra, feature in needs:
