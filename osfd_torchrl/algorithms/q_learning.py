@@ -28,6 +28,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule
+from torchrl.modules.utils import get_primers_from_module
 from torchrl.objectives import HardUpdate, SoftUpdate
 
 from ..errors import ConfigError
@@ -132,8 +133,6 @@ class QLearner:
         them (one fake step of ``env`` acted on, the random state put back), float16 states with
         ``replay.half_state``, and the buffer's own int64 index: what ``algo.buffer_size`` items reserve
         once the storage is first written."""
-        from torchrl.modules.utils import get_primers_from_module
-
         fake = env.fake_tensordict()
         fake = fake.reshape(-1)[:1] if fake.batch_dims else fake.unsqueeze(0)
         primer = get_primers_from_module(self.policy, warn=False)

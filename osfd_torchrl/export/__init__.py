@@ -20,9 +20,16 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from tensordict.nn import TensorDictSequential
 from torch import nn
+from torchrl.data import OneHot
 
+from ..algorithms.exploration import FirstMaxQValueModule
 from ..errors import ConfigError
+from ..modules import LIFCore
+from ..training.load import load_env, load_policy
+from .freeze import agreement, record_episodes
+from .freeze import freeze_tau as _freeze
 from .mapping import DEFAULT_DT, NEURON_NODES, core_family, core_to_nir, graph_differences, import_nir, neuron_constants
 
 __all__ = ["DEFAULT_DT", "NEURON_NODES", "core_family", "core_to_nir", "find_core", "graph_differences",
@@ -31,8 +38,6 @@ __all__ = ["DEFAULT_DT", "NEURON_NODES", "core_family", "core_to_nir", "find_cor
 
 def find_core(policy: nn.Module):
     """The one ``LIFCore`` inside ``policy``; a one-line ``ConfigError`` for what cannot be exported."""
-    from ..modules import LIFCore
-
     if isinstance(policy, LIFCore):
         return policy
     if not isinstance(policy, nn.Module):
@@ -58,10 +63,6 @@ def _acting_policy(policy: nn.Module, core, env) -> nn.Module:
     out_keys = getattr(policy, "out_keys", [])
     if "action" in out_keys:
         return policy
-    from tensordict.nn import TensorDictSequential
-    from torchrl.data import OneHot
-
-    from ..algorithms.exploration import FirstMaxQValueModule
 
     spec = env.action_spec
     if not isinstance(spec, OneHot):
@@ -94,8 +95,6 @@ def to_nir(policy_or_run_dir, *, freeze_tau: bool | Sequence[float] = False, dt:
         run_dir = Path(policy_or_run_dir)
         if not run_dir.is_dir():
             raise ConfigError(f"{run_dir}: not a run directory")
-        from ..training.load import load_env, load_policy
-
         policy = load_policy(run_dir)
         if freeze_tau is True and env is None:
             env = load_env(run_dir)
@@ -119,16 +118,12 @@ def to_nir(policy_or_run_dir, *, freeze_tau: bool | Sequence[float] = False, dt:
     if freeze_tau is True:
         if env is None:
             raise ConfigError("freeze_tau=True measures tau in an env: pass env=... (or a run directory)")
-        from .freeze import freeze_tau as _freeze
-
         acting = _acting_policy(policy, core, env)
         _, report, _ = _freeze(core, env, acting, episodes=episodes, max_steps=max_steps, build=build)
     else:
         taus = [float(t) for t in freeze_tau]
         report = {"tau": taus}
         if env is not None:
-            from .freeze import agreement, record_episodes
-
             runs = record_episodes(env, _acting_policy(policy, core, env), core, episodes, max_steps)
             report.update(agreement(build(taus), runs, core.out_key))
     report["tau"] = [float(t) for t in report["tau"]]

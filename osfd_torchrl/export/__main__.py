@@ -27,6 +27,7 @@ from pathlib import Path
 
 from ..cli import OneLineParser, checked, positive_int
 from ..errors import ConfigError
+from ..extras import MissingExtra
 
 _positive_float = checked(float, lambda v: 0 < v < float("inf"), "a number > 0")
 
@@ -117,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         result = run(args)
-    except ConfigError as err:
+    except (ConfigError, MissingExtra) as err:  # a bad value, or a run whose env needs an extra not installed
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(json.dumps(result) if args.json else summary(result))

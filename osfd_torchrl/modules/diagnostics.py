@@ -9,7 +9,7 @@ tau otherwise). ``layer_activity`` returns the same per step: the spikes' rate a
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.modules import set_recurrent_mode
 
 from ..spiking import adaptive_tau
@@ -84,8 +84,6 @@ def trajectory_activity(core: LIFCore, observations: torch.Tensor) -> list[dict[
     """``layer_activity`` along one episode ``observations: [T, *obs]``, stepped as a policy acts: fresh
     membranes at the first step, then each step's state carried to the next. Returns per layer
     ``{"rate": [T], "tau": [T]}`` (tau of step t: the leak that step applied)."""
-    from tensordict import TensorDict
-
     if not core.state_keys:  # stateless (snn, qann): every step is fresh
         fresh = torch.ones(len(observations), 1, dtype=torch.bool)
         return layer_activity(core, TensorDict({core.in_key: observations, IS_INIT: fresh}, [len(observations)]))

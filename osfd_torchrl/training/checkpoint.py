@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 
 from ..errors import ConfigError
@@ -108,8 +109,6 @@ def safe_load(path: Path) -> dict:
 def model_identity(cfg) -> dict[str, object]:
     """What a checkpoint records of the network it holds: ``algo.name`` and every ``model.*`` key of the
     run's config (resolved) but the implementation choices (``backend``, ``synapse_backend``)."""
-    from omegaconf import OmegaConf
-
     model = OmegaConf.to_container(cfg.model, resolve=True)
     ident = {"algo.name": str(cfg.algo.name)}
     ident.update({f"model.{k}": v for k, v in sorted(model.items()) if k not in _IMPLEMENTATION_KEYS})

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+import yaml
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -118,8 +119,6 @@ def _parse_value(value: Any) -> Any:
     """A command-line value as YAML reads it (``2``, ``null``, ``true``, ``[1, 2]``); other values as given."""
     if not isinstance(value, str):
         return value
-    import yaml
-
     try:
         return yaml.safe_load(value) if value.strip() else value
     except yaml.YAMLError:

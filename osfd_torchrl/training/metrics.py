@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..extras import require_extra
 from .run_dir import replace_atomically, write_text
 
 COLUMNS = ["frames", "updates", "episodes", "wall_time", "return_mean", "return_last", "success_rate",
@@ -135,8 +136,6 @@ def truncate_logger_files(logs_dir: Path, frames: int) -> list[str]:
 
 def plot_learning_curve(csv_path: Path, png_path: Path, title: str) -> None:
     """``learning_curve.png`` from ``metrics.csv``; ``MissingExtra`` without matplotlib (the report extra)."""
-    from ..extras import require_extra
-
     require_extra("report", "learning_curve.png", only=("matplotlib",))
     import matplotlib
 

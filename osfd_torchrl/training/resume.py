@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf
 
 from ..errors import ConfigError
@@ -64,8 +65,6 @@ def _show(value) -> str:
 def resumed_config(cfg: DictConfig, run_dir: Path, overrides: list[str], choices: dict[str, str]) -> DictConfig:
     """The run's config, with ``resume`` and the overridden ``MAY_CHANGE`` keys of ``cfg``; an override
     that conflicts with the run raises ``ConfigError``."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
     saved = saved_config(run_dir)
     ran_with = saved_choices(run_dir)
     composed = cfg.copy()
