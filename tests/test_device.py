@@ -21,6 +21,7 @@ from omegaconf import OmegaConf
 from test_train import FAST, PPO_FAST, Q_FAST, cfg_of
 
 import osfd_torchrl.train as entry
+import osfd_torchrl.training.collectors as collectors
 from osfd_torchrl import FAMILIES, make_model
 from osfd_torchrl.errors import ConfigError
 from osfd_torchrl.spiking import backend
@@ -208,11 +209,11 @@ def test_the_collector_steps_the_envs_on_the_cpu_and_the_policy_on_cfg_device(mo
             got.update(kwargs)
 
     cfg = cfg_of("algo=dqn", "env=cartpole", *FAST)
-    monkeypatch.setattr(entry, "Collector", Recorder)
-    entry.make_collector(cfg, policy=None, remaining=100, env=object())
+    monkeypatch.setattr(collectors, "Collector", Recorder)
+    collectors.make_collector(cfg, policy=None, remaining=100, env=object())
     assert not {"device", "env_device", "policy_device", "storing_device"} & set(got)  # cpu: TorchRL's defaults
-    monkeypatch.setattr(entry, "resolve_device", lambda cfg: META)  # a second device
-    entry.make_collector(cfg, policy=None, remaining=100, env=object())
+    monkeypatch.setattr(collectors, "resolve_device", lambda cfg: META)  # a second device
+    collectors.make_collector(cfg, policy=None, remaining=100, env=object())
     assert (got["env_device"], got["policy_device"], got["storing_device"]) == ("cpu", META, META)
 
 

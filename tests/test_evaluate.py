@@ -272,7 +272,7 @@ def test_help_names_the_command_and_its_options(capsys):
 
 
 def test_mp4_without_an_encoder_is_one_clear_error(monkeypatch, tmp_path):
-    from osfd_torchrl.report import video
+    from osfd_torchrl.training import video
 
     monkeypatch.setattr(video, "_mp4_plugin", lambda: None)
     with pytest.raises(ConfigError, match=r"mp4 needs imageio-ffmpeg \(pip install imageio-ffmpeg\)"):
