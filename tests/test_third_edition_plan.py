@@ -1,0 +1,67 @@
+"""The third edition's plan (study/third_edition/plan.yaml), committed before its runs: every sweep it
+names composes into a valid training config once the tuned configs exist, every cell has the plan's 10
+seeds, and the orderings it says it judges are the paper's in the cells it runs."""
+
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from osfd_torchrl.training.config import compose_config
+from osfd_torchrl.training.validate import validate_config
+
+ROOT = Path(__file__).parents[1]
+sys.path.insert(0, str(ROOT / "study"))
+import paper  # noqa: E402
+import reproduce  # noqa: E402
+import tune  # noqa: E402
+
+PLAN = yaml.safe_load((ROOT / "study" / "third_edition" / "plan.yaml").read_text())
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory):
+    """A config directory with a tuned config per method (trial 0, the defaults: the real winners come later)."""
+    root = tmp_path_factory.mktemp("conf")
+    protocol = tune.load_protocol()
+    (root / "tuned").mkdir()
+    for method in protocol["methods"]:
+        (root / "tuned" / f"{method}.yaml").write_text(tune.tuned_config(protocol, method, 0))
+    return root
+
+
+def _runs(sweep: str) -> list[tuple[str, ...]]:
+    return reproduce.expand(reproduce.sweep_params(sweep))
+
+
+@pytest.mark.parametrize("sweep", PLAN["sweeps"])
+def test_every_planned_sweep_composes_into_a_valid_config_with_both_evaluations(sweep, tuned):
+    runs = _runs(sweep)
+    assert {int(o.split("=")[1]) for r in runs for o in r if o.startswith("seed=")} == set(PLAN["seeds"])
+    for overrides in {tuple(o for o in r if not o.startswith("seed=")) for r in runs}:
+        cfg = compose_config(f"+reproduce={sweep}", *overrides, "seed=0", search_path=[ROOT / "study" / "conf", tuned])
+        validate_config(cfg)
+        assert cfg.eval.episodes == PLAN["evaluation"]["episodes"]
+        assert cfg.eval.epsilon_episodes == PLAN["evaluation"]["epsilon_episodes"]
+        assert cfg.eval.epsilon == PLAN["evaluation"]["epsilon"]
+        assert cfg.total_frames == (102400 if cfg.algo.name == "ppo" else 50000)
+        if "+fixed_leak" in " ".join(overrides):  # the ablation: OSFD's tuned config with a constant leak
+            assert cfg.model.family == "osfd" and cfg.model.tau_min == cfg.model.tau_max
+
+
+def test_the_cut_order_names_the_last_sweeps_and_never_the_papers_tables():
+    assert PLAN["cut_order"] == list(reversed(PLAN["sweeps"]))[:len(PLAN["cut_order"])]
+    assert not {"ed3_maze_dqn", "ed3_pacman_dqn", "ed3_tau", "ed3_ppo"} & set(PLAN["cut_order"])
+
+
+def test_the_judged_orderings_are_the_papers_in_the_planned_cells(tuned):
+    envs = set()
+    for sweep in ("ed3_maze_dqn", "ed3_pacman_dqn", "ed3_pacman_noise", "ed3_ppo"):
+        for r in _runs(sweep):
+            cfg = compose_config(f"+reproduce={sweep}", *r, search_path=[ROOT / "study" / "conf", tuned])
+            radius, noise = cfg.env.get("radius"), cfg.env.get("noise")
+            label = f"{cfg.env.label} r={radius}" + (f" noise={noise}" if noise else "")
+            envs.add((label, cfg.algo.name == "ppo"))
+    judged = [c for c in paper.paper_claims() if (c[0], c[1].startswith("ppo-")) in envs]
+    assert len(judged) == PLAN["judged_orderings"] == 39
