@@ -56,10 +56,18 @@ from .training.checkpoint import (
     save_checkpoint,
 )
 from .training.collectors import collector_envs, make_collector
-from .training.evaluate import CURVE_SEED_OFFSET, EVAL_SEED_OFFSET, evaluate, metered_evaluation, video_recorder
+from .training.evaluate import (
+    CURVE_SEED_OFFSET,
+    EVAL_SEED_OFFSET,
+    epsilon_evaluation,
+    evaluate,
+    metered_evaluation,
+    video_recorder,
+)
 from .training.faults import pause_point
 from .training.learner import init_observations, make_learner
 from .training.metrics import CURVE_COLUMNS, MetricsCSV, plot_learning_curve, truncate_logger_files
+from .training.provenance import training_code_digest
 from .training.resume import check_same_config, resumed_config
 from .training.run_dir import RunLock, check_fresh, remove_stale_temps, write_text, write_torch
 from .training.schedule import Every
@@ -208,6 +216,13 @@ def final_evaluation(cfg: DictConfig, learner, counters: dict, run_dir: Path) ->
                                                cfg.eval.max_steps, recorder=recorder)
     if membranes:
         write_torch(run_dir / "membranes.pt", membranes)
+    eps_episodes = int(cfg.eval.get("epsilon_episodes", 0) or 0)
+    if eps_episodes:  # the same boards again, acting epsilon-greedily: DQN's own evaluation protocol
+        eps_env = build_env(cfg.env, cfg.seed + EVAL_SEED_OFFSET, 1, bool(cfg.algo.get("continuous", False)))
+        result["epsilon_eval"] = epsilon_evaluation(eps_env, learner.eval_policy, eps_episodes,
+                                                    float(cfg.eval.get("epsilon", 0.05)), cfg.seed + EVAL_SEED_OFFSET,
+                                                    cfg.eval.max_steps)
+        eps_env.close()
     result.update(frames=counters["frames"], algo=cfg.algo.name, model=cfg.model.family, env=cfg.env.label,
                   seed=cfg.seed, wall_time=counters["wall_time"])
     return result
@@ -334,8 +349,9 @@ def _train(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def run_info(cfg: DictConfig) -> dict:
-    """The package commit, the command that re-runs this run alone and its config-group choices (which
-    a resume checks a group override such as ``model=ann`` against)."""
+    """The package commit, the digest of its training code (``training/provenance.py``: a study pools runs
+    of one), the command that re-runs this run alone and its config-group choices (which a resume checks a
+    group override such as ``model=ann`` against)."""
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
                                 cwd=Path(__file__).parent).stdout.strip() or None
@@ -348,8 +364,8 @@ def run_info(cfg: DictConfig) -> dict:
     except ValueError:  # composed without @hydra.main (tests, notebooks)
         overrides = [f"algo={cfg.algo.name}", f"model={cfg.model.family}", f"seed={cfg.seed}"]
         choices = None
-    return {"commit": commit, "command": " ".join(["python -m osfd_torchrl.train", *overrides]),
-            "choices": choices}
+    return {"commit": commit, "training_code": training_code_digest(),
+            "command": " ".join(["python -m osfd_torchrl.train", *overrides]), "choices": choices}
 
 
 def hydra_overrides() -> tuple[list[str], dict[str, str]]:

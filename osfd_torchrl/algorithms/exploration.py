@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey, expand_as_right
 from torchrl.data import OneHot
 from torchrl.envs.utils import ExplorationType, exploration_type
@@ -87,3 +88,26 @@ def greedy_one_hot(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     maximal action at a tie, one action always (``QValueModule`` marks every tied one)."""
     idx = values.argmax(dim=-1, keepdim=True)
     return torch.zeros_like(values, dtype=torch.long).scatter_(-1, idx, 1), values.gather(-1, idx)
+
+
+class EpsilonActions(TensorDictModuleBase):
+    """``policy``'s action, replaced by a uniform random one (``spec.rand()``) with probability ``epsilon``
+    per env and step: DQN's evaluation protocol (Mnih et al. 2015 act with epsilon = 0.05) for any policy,
+    a Q-network's greedy action or an actor's mode alike. Draws from torch's global generator (seed it)."""
+
+    def __init__(self, policy: TensorDictModuleBase, spec, epsilon: float, action_key: NestedKey = "action") -> None:
+        super().__init__()
+        if not 0.0 <= float(epsilon) <= 1.0:
+            raise ValueError(f"epsilon must lie in [0, 1], got {epsilon}")
+        self.policy, self.spec, self.epsilon, self.action_key = policy, spec, float(epsilon), action_key
+        self.in_keys, self.out_keys = list(policy.in_keys), list(policy.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict = self.policy(tensordict)
+        action = tensordict.get(self.action_key)
+        batch = tensordict.batch_size
+        flip = torch.rand(batch, device=action.device) < self.epsilon
+        if flip.any():
+            random = self.spec.rand(batch).to(action.device)
+            tensordict.set(self.action_key, torch.where(expand_as_right(flip, action), random, action))
+        return tensordict

@@ -34,6 +34,8 @@ eval:
   curve_episodes: 5          # deterministic episodes per point of that curve
   max_steps: null            # per-episode cap (null: the env's own limit)
   video: false               # true: one GIF per evaluation episode in <run>/videos/ (maze, pacman, dmlab)
+  epsilon_episodes: 0        # >0: that many more episodes of the final policy acting epsilon-greedily on the same
+  epsilon: 0.05              # evaluation boards (DQN's protocol: 0.05), eval.json's epsilon_eval (0: none)
 
 resume: null                 # true: continue the run in hydra.run.dir; or a run directory (its config.yaml is the config)
 

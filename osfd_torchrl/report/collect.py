@@ -42,6 +42,12 @@ class Run:
         return int(self.config.get("seed", 0))
 
     @property
+    def training_code(self) -> str | None:
+        """The digest of the training code that made the run (``run.json``; None for runs made before it was
+        recorded)."""
+        return (self.info or {}).get("training_code")
+
+    @property
     def method(self) -> str:
         algo, model = self.config["algo"], self.config["model"]
         label = f"{algo['name']}-{model['family']}"
@@ -192,13 +198,20 @@ def _leaves(tree: dict, prefix: str = "") -> dict[str, object]:
 def check_alike(runs: list[Run]) -> None:
     """The tables average a cell (env, method) over its runs as seeds of one configuration: runs of a cell
     that differ in any other key (``total_frames``, ``algo.lr``, ...) are refused, naming the key, the values
-    and the runs. A key some runs lack (written before it existed) and the others agree on is no difference."""
+    and the runs. A key some runs lack (written before it existed) and the others agree on is no difference;
+    so is a missing ``training_code`` (runs made before ``run.json`` recorded it), but two digests are not."""
     cells: dict[tuple[str, str], list[Run]] = {}
     for r in runs:
         cells.setdefault((r.env, r.method), []).append(r)
     for (env, method), group in cells.items():
         if len(group) < 2:
             continue
+        codes = {r.training_code for r in group if r.training_code}
+        if len(codes) > 1:  # outcomes per seed change with the code: a cell is one code's seeds
+            shown = "; ".join(f"{r.training_code} in {r.path}" for r in group if r.training_code)
+            raise ReportError(f"{env} / {method}: its runs were made by different training code ({shown}): a cell "
+                              "pools one code version's seeds; re-run the older ones or move them to a directory of "
+                              "their own")
         flat = [_leaves(r.config) for r in group]
         for key in sorted(set().union(*flat)):
             if key.startswith(MAY_DIFFER) or key in MAY_DIFFER:

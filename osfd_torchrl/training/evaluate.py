@@ -20,6 +20,7 @@ from torchrl.data import Categorical, OneHot
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.modules.utils import get_primers_from_module
 
+from ..algorithms.exploration import EpsilonActions
 from ..energy import EnergyMeter
 from ..modules.diagnostics import find_cores, layer_activity
 from .video import EpisodeRecorder, VideoUnavailable
@@ -155,6 +156,16 @@ def _episodes(env, policy, episodes: int, max_steps: int | None, recorder) -> tu
     if recorder is not None:
         out["videos"] = list(recorder.videos)
     return out, rollouts
+
+
+def epsilon_evaluation(env, policy, episodes: int, epsilon: float, seed: int, max_steps: int | None = None) -> dict:
+    """``episodes`` episodes of ``policy`` acting epsilon-greedily (``EpsilonActions``: a uniform random action
+    with probability ``epsilon`` per step), its random draws seeded with ``seed`` and the global RNGs put back
+    afterwards; the result as ``evaluate``'s (no ``layers``) with ``epsilon`` added."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        out, _ = _episodes(env, EpsilonActions(policy, env.action_spec, epsilon), episodes, max_steps, None)
+    return {"epsilon": float(epsilon), **out}
 
 
 def energy_summary(meter, episodes: int) -> dict:

@@ -196,6 +196,8 @@ def _run(r: _Reader, device_here: bool = True) -> None:
     r.integer("eval.curve_episodes", 1, optional=True)
     r.integer("eval.max_steps", 1, null=True)  # null: the env's own limit
     r.flag("eval.video", optional=True)
+    r.integer("eval.epsilon_episodes", 0, optional=True)  # 0: no epsilon-greedy evaluation
+    r.number("eval.epsilon", 0.0, 1.0, optional=True)
 
 
 def _model(r: _Reader) -> str:
