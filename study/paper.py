@@ -142,8 +142,10 @@ def tally(judged: list[Judged], what: str = "claims with runs on both sides",
     t = Counter(j.verdict for j in done)
     w = {v: v for v in ("supported", "contradicted", "tied", "not resolved")} | (words or {})
     tied = f", {t['tied']} {w['tied']} (within the margin)" if t["tied"] else ""
+    chance = f", {t[BOTH_AT_CHANCE]} {BOTH_AT_CHANCE} (neither side told apart from random)" \
+        if t[BOTH_AT_CHANCE] else ""
     text = (f"Of {len(done)} {what}: {t['supported']} {w['supported']}, {t['contradicted']} "
-            f"{w['contradicted']}{tied}, {t['not resolved']} {w['not resolved']} at this budget.")
+            f"{w['contradicted']}{tied}{chance}, {t['not resolved']} {w['not resolved']} at this budget.")
     if len(done) > 1:
         keep = holm([j.contrast.p for j in done])
         up = sum(k and j.verdict == "supported" for k, j in zip(keep, done))
@@ -153,24 +155,52 @@ def tally(judged: list[Judged], what: str = "claims with runs on both sides",
     return text
 
 
-def _cells_section(scores: dict[tuple[str, str], list[float]]) -> list[str]:
+def _episodes_of(runs: list[Run]) -> dict[tuple[str, str], str]:
+    """Per cell, the final evaluation's episodes per run as the runs' eval.json say (``"20"``; ``"10-20"``
+    where they differ)."""
+    got: dict[tuple[str, str], set[int]] = defaultdict(set)
+    for r in runs:
+        if r.finished and isinstance(r.eval.get("episodes"), int):
+            got[(r.env, r.method)].add(r.eval["episodes"])
+    return {k: (str(min(v)) if len(v) == 1 else f"{min(v)}-{max(v)}") for k, v in got.items()}
+
+
+def _cells_section(scores: dict[tuple[str, str], list[float]], runs: list[Run] = ()) -> list[str]:
     paper = paper_cells()
+    episodes = _episodes_of(list(runs))
     rows = []
     for key in sorted(set(scores) | {k for k in paper if k[0] in {e for e, _ in scores}}):
         ours = scores.get(key)
         p = paper.get(key)
         rows.append([key[0], key[1], fmt_value(*mean_std(ours)) + f" (n={len(ours)})" if ours else "not run",
-                     fmt_value(p[0], p[1]) + f" ({p[2]})" if p else "-"])
+                     episodes.get(key, "-"), fmt_value(p[0], p[1]) + f" ({p[2]})" if p else "-"])
     return ["# Reproduction: our runs beside the paper", "",
-            "Final policy, 20 deterministic episodes per run; mean ± std over seeds (ours: population std; "
-            "the paper: 10 seeds). The paper's Pac-Man rows of table 3(a) are read as radius 1; its table 1 gives "
-            "other means for mediumClassic at r=1 (DQN -123.4, DRQN -24.3, DSQN -141.3, OSFD-DQN -12.6: the same "
-            "ordering), so the paper's values there are uncertain.", "",
-            _table(["env", "method", "ours", "paper"], rows), ""]
+            "Final policy, deterministic episodes (per run: the episodes column, from the runs' eval.json); "
+            "mean ± std over seeds (ours: population std; the paper: 10 seeds). The paper's Pac-Man rows of table "
+            "3(a) are read as radius 1; its table 1 gives other means for mediumClassic at r=1 (DQN -123.4, DRQN "
+            "-24.3, DSQN -141.3, OSFD-DQN -12.6: the same ordering), so the paper's values there are uncertain.", "",
+            _table(["env", "method", "ours", "episodes per run", "paper"], rows), ""]
 
 
-def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool) -> tuple[list[list[str]], list]:
-    """A row per paper claim with runs on both sides, and their ``Judged``."""
+def at_chance(scores: dict[tuple[str, str], list[float]], baselines: list[RandomBaseline]) -> set[tuple[str, str]]:
+    """The cells (env, method) not told apart from a uniform-random policy: the 95% Welch interval of the
+    cell's seeds against the random policy's episodes lies inside the env's margin of practical equivalence."""
+    pooled: dict[str, list[float]] = defaultdict(list)
+    for b in baselines:
+        pooled[b.env] += b.returns
+    return {(env, method) for (env, method), ours in scores.items()
+            if pooled.get(env) and judge([ours, pooled[env]], (1, -1), margin=margin_for(env)).verdict == "tied"}
+
+
+BOTH_AT_CHANCE = "both at chance"
+RESOLVED = ("supported", "contradicted", "tied", BOTH_AT_CHANCE)
+
+
+def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool,
+                   chance: set[tuple[str, str]] = frozenset()) -> tuple[list[list[str]], list]:
+    """A row per paper claim with runs on both sides, and their ``Judged``; a claim whose two cells are both
+    in ``chance`` (``at_chance``) is *both at chance*, whatever its interval: neither method learned there,
+    so a tie of the two is not a tie of learners."""
     paper = paper_cells()
     rows, verdicts = [], []
     for env, win, lose in paper_claims():
@@ -178,6 +208,8 @@ def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool)
         if not a or not b:
             continue
         j = judge([a, b], (1, -1), margin=margin_for(env))
+        if j.verdict and (env, win) in chance and (env, lose) in chance:
+            j = Judged(j.text, BOTH_AT_CHANCE, j.contrast)
         verdicts.append(j)
         # every claim is an ordering of two numbers of the paper's tables (paper_claims)
         paper_diff = [f"{paper[(env, win)][0] - paper[(env, lose)][0]:+.3f}"] if with_paper else []
@@ -190,15 +222,24 @@ def _judged_claims(scores: dict[tuple[str, str], list[float]], with_paper: bool)
 FIRST_SEEDS = 5
 
 
+def resolved_line(verdicts: list[Judged]) -> str:
+    """``resolved orderings: N of M`` (supported, contradicted, tied or both at chance, of those judged)."""
+    judged = [j for j in verdicts if j.verdict]
+    return f"resolved orderings: {sum(j.verdict in RESOLVED for j in judged)} of {len(judged)}"
+
+
 def _claims_section(scores: dict[tuple[str, str], list[float]],
-                    first: dict[tuple[str, str], list[float]] | None = None) -> list[str]:
+                    first: dict[tuple[str, str], list[float]] | None = None,
+                    chance: set[tuple[str, str]] = frozenset(),
+                    first_chance: set[tuple[str, str]] = frozenset()) -> list[str]:
     """The claims table; ``first``: the same cells at their first ``FIRST_SEEDS`` seeds, shown as a column
-    (with its tally) when some claim's cell has more seeds than that."""
-    rows, verdicts = _judged_claims(scores, with_paper=True)
+    (with its tally) when some claim's cell has more seeds than that; ``chance``: the cells at chance
+    (``at_chance``), for the *both at chance* verdict."""
+    rows, verdicts = _judged_claims(scores, with_paper=True, chance=chance)
     header = ["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"]
     second_look = ""
     if first is not None and any(len(v) > len(first.get(k, [])) for k, v in scores.items()):
-        first_rows, first_verdicts = _judged_claims(first, with_paper=True)
+        first_rows, first_verdicts = _judged_claims(first, with_paper=True, chance=first_chance)
         at_first = {(r[0], r[1]): r[-1] for r in first_rows}
         rows = [[*r, at_first.get((r[0], r[1]), "-")] for r in rows]
         header.append(f"verdict at seeds 0-{FIRST_SEEDS - 1}")
@@ -211,7 +252,8 @@ def _claims_section(scores: dict[tuple[str, str], list[float]],
     return ["## The paper's orderings, tested", "",
             f"The paper's tables make {len(paper_claims())} orderings in the envs this project runs. Difference of "
             "seed means (winner per the paper minus the other) with its 95% Welch t interval; "
-            + MARGIN_NOTE + " " + tally(verdicts) + second_look, "", _table(header, rows), ""]
+            + MARGIN_NOTE + " " + tally(verdicts) + second_look, "", f"`{resolved_line(verdicts)}`", "",
+            _table(header, rows), ""]
 
 
 MARGIN_NOTE = ("*tied*: the interval lies inside the margin of practical equivalence, "
@@ -219,6 +261,17 @@ MARGIN_NOTE = ("*tied*: the interval lies inside the margin of practical equival
                f"±{MARGINS['pacman']:g} on Pac-Man (one food pellet): the paper's claimed difference is not there, "
                "whatever the sign.")
 NO_CURVES = "No curves: no finished run has an `eval_curve.csv` (`eval.interval` > 0 writes one)."
+
+
+def _at_first_seeds(runs: list[Run], measure: Callable, judged: Callable[[dict], list]) -> str:
+    """" At seeds 0-4 alone, of n ...": the tally ``judged`` gives on the runs of the first ``FIRST_SEEDS``
+    seeds, when some cell has more seeds than that (a verdict shown beside a later one); else ""."""
+    every = cell_values(runs, measure)
+    first = cell_values([r for r in runs if r.seed < FIRST_SEEDS], measure)
+    if not any(len(v) > len(first.get(k, [])) for k, v in every.items()):
+        return ""
+    text = tally(judged(first))
+    return f" At seeds 0-{FIRST_SEEDS - 1} alone: " + text[0].lower() + text[1:]
 
 
 def _auc_claims_section(runs: list[Run]) -> list[str]:
@@ -229,11 +282,13 @@ def _auc_claims_section(runs: list[Run]) -> list[str]:
     rows, verdicts = _judged_claims(aucs, with_paper=False)
     if not rows:
         return []
+    first = _at_first_seeds(runs, run_auc, lambda cells: _judged_claims(cells, with_paper=False)[1])
     return title + [
         "The same orderings (the paper states them of the final policy) judged by each run's AUC: the mean "
         "evaluation return over training (trapezoidal area under `eval_curve.csv`'s return over its frame span). "
         "Difference of seed means, winner per the paper minus the other, 95% Welch t interval; the same margins. "
-        + tally(verdicts), "", _table(["env", "paper's claim", "AUC difference [95% CI]", "verdict"], rows), ""]
+        + tally(verdicts) + first, "", _table(["env", "paper's claim", "AUC difference [95% CI]", "verdict"], rows),
+        ""]
 
 
 def _threshold_section(runs: list[Run], ths: dict[str, Threshold]) -> list[str]:
@@ -614,6 +669,29 @@ def _sensitivity_section(runs: list[Run]) -> list[str]:
                     "verdict"], rows), ""]
 
 
+def _code_versions_section(runs: list[Run]) -> list[str]:
+    """The cells whose runs were made at more than one commit (``run.json``), with the commits and how many
+    runs each made: outcomes per seed change with the training code, so such a cell pools versions. Runs
+    that record a training-code digest are pooled only at one (``collect.check_alike`` refuses two)."""
+    cells: dict[tuple[str, str], Counter] = defaultdict(Counter)
+    for r in runs:
+        commit = (r.info or {}).get("commit")
+        cells[(r.env, r.method)][(r.training_code or (commit or "unknown")[:7])] += 1
+    mixed = [(k, c) for k, c in sorted(cells.items()) if len(c) > 1]
+    digests = sorted({r.training_code for r in runs if r.training_code})
+    if not mixed and not digests:
+        return []
+    lines = ["## Code versions", ""]
+    if digests:
+        lines += [f"Runs with a training-code digest (run.json `training_code`): {', '.join(digests)}.", ""]
+    if mixed:
+        lines += [f"{len(mixed)} of {len(cells)} cells pool runs made at more than one commit (short hash: runs); "
+                  "a seed's outcome can change with the training code, so these cells mix versions:", "",
+                  _table(["env", "method", "commits (runs)"],
+                         [[e, m, ", ".join(f"{v} ({n})" for v, n in c.most_common())] for (e, m), c in mixed]), ""]
+    return lines
+
+
 def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None) -> str:
     """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section).
     Sensitivity runs (``Run.is_sensitivity``) appear only in their own, last section."""
@@ -621,10 +699,12 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
     scores = cell_values(runs, final_mean)
     ths = thresholds(runs)
     first = cell_values([r for r in runs if r.seed < FIRST_SEEDS], final_mean)
-    parts = _cells_section(scores) + _claims_section(scores, first) + _auc_claims_section(runs)
+    chance, first_chance = at_chance(scores, baselines or []), at_chance(first, baselines or [])
+    parts = _cells_section(scores, runs) + _claims_section(scores, first, chance, first_chance)
+    parts += _auc_claims_section(runs)
     parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
     parts += _energy_section(runs) + _random_section(scores, baselines or []) + _greedy_vs_training_section(runs)
-    parts += _replay_section(runs) + _sweep_section(runs) + _sensitivity_section(every)
+    parts += _replay_section(runs) + _sweep_section(runs) + _code_versions_section(runs) + _sensitivity_section(every)
     return "\n".join(parts) + "\n"
 
 

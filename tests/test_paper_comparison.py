@@ -34,7 +34,8 @@ def test_a_claim_our_runs_contradict_is_reported_as_contradicted(tmp_path):
     make_run(tmp_path, "drqn0", family="drqn", seed=0, ret=0.5)  # one seed: no interval
     text = comparison_markdown(find_runs(tmp_path))
     paper_osfd = paper_cells()[("maze-u_shape r=1", "dqn-osfd")]
-    assert f"| maze-u_shape r=1 | dqn-osfd | 0.115 ± 0.011 (n=4) | {paper_osfd[0]:.3f} ± {paper_osfd[1]:.3f}" in text
+    p = f"{paper_osfd[0]:.3f} ± {paper_osfd[1]:.3f}"
+    assert f"| maze-u_shape r=1 | dqn-osfd | 0.115 ± 0.011 (n=4) | - | {p}" in text  # no episodes in eval.json
     row = next(line for line in text.splitlines() if "dqn-osfd > dqn-ann" in line)
     assert row.endswith("| contradicted |") and "-0.770 [" in row
     assert "1 contradicted" in text
@@ -214,3 +215,57 @@ def test_without_matching_runs_there_is_no_such_section(tmp_path):
         with_episodes(make_run(tmp_path, f"osfd{seed}", seed=seed, ret=0.0), [0.5, 0.9], [30, 10])
         with_episodes(make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.0), [0.6, 0.9], [25, 10])
     assert "another cell's episodes" not in comparison_markdown(find_runs(tmp_path))
+
+
+def _random(root, env_label, returns):
+    (root / "random").mkdir(exist_ok=True)
+    (root / "random" / (env_label.replace(" ", "_").replace("=", "") + ".json")).write_text(json.dumps(
+        {"env": env_label, "policy": "uniform random actions", "episodes": len(returns), "returns": returns}))
+
+
+def test_two_methods_that_both_sit_at_the_random_policys_return_are_both_at_chance_not_tied(tmp_path):
+    from osfd_torchrl.report.collect import find_random
+
+    for seed in range(4):  # both methods at the random policy's return, within the maze's 0.01 margin
+        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.100 + 0.001 * seed)
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.101 + 0.001 * seed)
+    _random(tmp_path, "maze-u_shape r=1", [0.1 + 0.0005 * (i % 5) for i in range(100)])
+    randoms = find_random(tmp_path)
+    assert randoms and randoms[0].env == "maze-u_shape r=1"
+    with_random = comparison_markdown(find_runs(tmp_path), randoms)
+    row = row_of(with_random, "dqn-osfd > dqn-ann")
+    assert row.endswith("| both at chance |")
+    assert "1 both at chance (neither side told apart from random)" in with_random
+    assert "`resolved orderings: 1 of 1`" in with_random
+    without = comparison_markdown(find_runs(tmp_path))  # no random baseline: the same interval is a tie
+    assert row_of(without, "dqn-osfd > dqn-ann").endswith("| tied |")
+
+
+def test_a_learner_beside_a_method_at_chance_is_judged_as_before(tmp_path):
+    from osfd_torchrl.report.collect import find_random
+
+    for seed in range(4):
+        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.100 + 0.001 * seed)  # at chance
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.9 - 0.01 * seed)  # learned
+    _random(tmp_path, "maze-u_shape r=1", [0.1 + 0.0005 * (i % 5) for i in range(100)])
+    text = comparison_markdown(find_runs(tmp_path), find_random(tmp_path))
+    assert row_of(text, "dqn-osfd > dqn-ann").endswith("| contradicted |")
+    assert "`resolved orderings: 1 of 1`" in text
+
+
+def test_the_cells_table_gives_each_cells_evaluation_episodes_from_its_runs(tmp_path):
+    for seed, episodes in enumerate([20, 20, 10]):
+        d = make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5)
+        data = json.loads((d / "eval.json").read_text())
+        (d / "eval.json").write_text(json.dumps({**data, "episodes": episodes}))
+    text = comparison_markdown(find_runs(tmp_path))
+    assert "| maze-u_shape r=1 | dqn-osfd | 0.500 ± 0.000 (n=3) | 10-20 |" in text
+
+
+def test_cells_whose_runs_come_from_several_commits_are_named_with_their_runs(tmp_path):
+    for seed, commit in enumerate(["aaaaaaa1", "aaaaaaa1", "bbbbbbb2"]):
+        d = make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5)
+        (d / "run.json").write_text(json.dumps({"commit": commit, "command": "python -m osfd_torchrl.train"}))
+    text = comparison_markdown(find_runs(tmp_path))
+    assert "1 of 1 cells pool runs made at more than one commit" in text
+    assert "| maze-u_shape r=1 | dqn-osfd | aaaaaaa (2), bbbbbbb (1) |" in text
