@@ -24,6 +24,11 @@ Usage:
     python study/reproduce.py --only maze_dqn --jobs 2     # one sweep
     python study/reproduce.py --report-only                # rebuild the report from committed runs
     python study/reproduce.py --launcher submitit_slurm hydra.launcher.partition=cpu --jobs 64
+    python study/reproduce.py --edition 3 --max-hours 2    # the third edition (study/third_edition/plan.yaml)
+The third edition runs the plan's sweeps and seeds into ``study/results/third_edition/``, each method at its
+tuned config (refused until ``osfd_torchrl/conf/tuned/`` has them), and takes a committed run as done only if
+it was made by the training code that runs now (``run.json``'s ``training_code``): the edition is one code
+version, and a run of another is re-run (its older copy kept aside, hidden).
 Extra ``key=value`` arguments are passed to every run (Hydra overrides) and become part of its command: a
 committed run made with other overrides is not taken as done (name another ``--runs`` for such a study).
 """
@@ -57,6 +62,40 @@ STUDY_CONF = ROOT / "study" / "conf"
 SEARCH_PATH = "hydra.searchpath=[file://study/conf]"
 # The cells taken past their sweep's own seeds (the study's second stage), and to how many.
 MORE_SEEDS = ROOT / "study" / "reproduce_more_seeds.yaml"
+# The third edition's plan (committed before its runs): its sweeps, in run order, and its seeds.
+PLAN = ROOT / "study" / "third_edition" / "plan.yaml"
+TUNED = ROOT / "osfd_torchrl" / "conf" / "tuned"
+
+
+@dataclass(frozen=True)
+class Edition:
+    sweeps: tuple[str, ...]
+    runs: Path
+    out: Path
+    more_seeds: Path | None  # the second stage's extra seeds (the second edition only)
+    one_code: bool  # every run made by one training code (the third edition: run.json's training_code)
+
+
+def edition(number: int) -> Edition:
+    """The second edition (finished: 645 runs) or the third (``PLAN``)."""
+    if number == 2:
+        return Edition(SWEEPS, ROOT / "study" / "results" / "reproduction" / "runs",
+                       ROOT / "study" / "results" / "reproduction", MORE_SEEDS, one_code=False)
+    if number == 3:
+        sweeps = tuple(yaml.safe_load(PLAN.read_text())["sweeps"])
+        return Edition(sweeps, ROOT / "study" / "results" / "third_edition" / "runs",
+                       ROOT / "study" / "results" / "third_edition", None, one_code=True)
+    raise SystemExit(f"error: --edition {number}: 2 or 3")
+
+
+def check_tuned(runs: list[PlannedRun], tuned: Path = TUNED) -> None:
+    """Every ``+tuned=<method>`` a planned run names has its config (the tuning's winner); else one line."""
+    missing = sorted({o.split("=", 1)[1] for r in runs for o in r.overrides if o.startswith("+tuned=")
+                      and not (tuned / f"{o.split('=', 1)[1]}.yaml").exists()})
+    if missing:
+        raise SystemExit(f"error: no tuned config for {', '.join(missing)} in {_shown(tuned)}: the third edition "
+                         "runs every method at its tuned config (python study/tune.py writes them once the tuning "
+                         "is done)")
 
 
 @dataclass(frozen=True)
@@ -212,21 +251,26 @@ def config_drift(committed: dict, settings: dict[str, object]) -> list[str]:
     return [f"{k}: committed {have.get(k)!r}, the sweep file {v!r}" for k, v in settings.items() if have.get(k) != v]
 
 
-def is_done(run: PlannedRun, runs_dir: Path, quiet: bool = False) -> bool:
+def is_done(run: PlannedRun, runs_dir: Path, quiet: bool = False, code: str | None = None) -> bool:
     """Its committed files are there, made by this run's command, with the values its sweep file sets now
     (a sweep file changed since, e.g. its budget, makes the run not done: named, not silently kept; the
-    project's code is the commit in run.json); ``quiet``: a stale run is not named again."""
+    project's code is the commit in run.json); ``code``: also made by this training code (run.json's
+    ``training_code``: an edition of one code version re-runs what another made); ``quiet``: a stale run is
+    not named again."""
     path = runs_dir / run.sweep / run.name
     if not all((path / f).exists() for f in ("config.yaml", "run.json", "eval.json")):
         return False
     try:
-        recorded = json.loads((path / "run.json").read_text()).get("command")
+        info = json.loads((path / "run.json").read_text())
+        recorded, made_by = info.get("command"), info.get("training_code")
         committed = yaml.safe_load((path / "config.yaml").read_text())
     except (json.JSONDecodeError, yaml.YAMLError, UnicodeDecodeError, AttributeError):
-        recorded, committed = None, None
+        recorded, made_by, committed = None, None, None
     why = None
     if recorded not in (run.command, run.legacy_command):
         why = f"made by `{recorded}`, not `{run.command}`"
+    elif code is not None and made_by != code:
+        why = f"made by training code {made_by}, this edition runs at {code}"
     elif not isinstance(committed, dict):
         why = "its config.yaml is not a config"
     else:
@@ -445,11 +489,12 @@ def _shown(path: Path) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default=str(ROOT / "study" / "results" / "reproduction" / "runs"),
-                        help="finished runs' small files (committed)")
+    parser.add_argument("--edition", type=int, default=2,
+                        help="2: the second edition (finished); 3: the third (study/third_edition/plan.yaml)")
+    parser.add_argument("--runs", default=None, help="finished runs' small files (committed; default: the edition's)")
     parser.add_argument("--work", default=str(ROOT / "multirun" / "reproduce"), help="runs train here")
-    parser.add_argument("--out", default=str(ROOT / "study" / "results" / "reproduction"))
-    parser.add_argument("--only", default=",".join(SWEEPS), help="comma-separated sweeps (default: all)")
+    parser.add_argument("--out", default=None, help="the report (default: the edition's)")
+    parser.add_argument("--only", default=None, help="comma-separated sweeps (default: the edition's, all)")
     parser.add_argument("--where", default="", help="only runs with these overrides, e.g. env=s_shape,model=osfd")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time")
     parser.add_argument("--seeds", type=int, default=None,
@@ -469,20 +514,30 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"error: --random-episodes must be >= 1, got {args.random_episodes}")
     if args.max_hours is not None and args.max_hours <= 0:
         raise SystemExit(f"error: --max-hours must be > 0, got {args.max_hours}")
-    names = [n.strip() for n in args.only.split(",") if n.strip()]
-    planned = plan(names, args.seeds, tuple(args.overrides))  # a typo fails here, before hours of compute
-    runs_dir = Path(args.runs)
+    ed = edition(args.edition)
+    if args.edition == 3 and args.seeds is not None:
+        raise SystemExit("error: --seeds: the third edition runs the plan's seeds, no other number")
+    names = [n.strip() for n in (args.only or ",".join(ed.sweeps)).split(",") if n.strip()]
+    planned = plan(names, args.seeds, tuple(args.overrides), more_seeds=ed.more_seeds)  # a typo fails here
+    runs_dir = Path(args.runs) if args.runs else ed.runs
+    code = None
+    if ed.one_code:
+        from osfd_torchrl.training.provenance import training_code_digest
+
+        code = training_code_digest()
     where = select(planned, args.where)
     if not args.report_only:
-        todo = [r for r in where if not is_done(r, runs_dir)]
+        if ed.one_code:
+            check_tuned(where)
+        todo = [r for r in where if not is_done(r, runs_dir, code=code)]
         print(f"[reproduce] {len(where) - len(todo)} of {len(where)} runs done; {len(todo)} to run", flush=True)
         left = run_all(todo, args)
         if left:
             print(f"[reproduce] --max-hours {args.max_hours} reached: {len(left)} runs left for the next part",
                   flush=True)
-    out = Path(args.out)
+    out = Path(args.out) if args.out else ed.out
     out.mkdir(parents=True, exist_ok=True)
-    all_planned = plan(list(SWEEPS), args.seeds, tuple(args.overrides))
+    all_planned = plan(list(ed.sweeps), args.seeds, tuple(args.overrides), more_seeds=ed.more_seeds)
     (out / "progress.md").write_text(progress_markdown(all_planned, runs_dir))
     if not runs_dir.exists() or not any(runs_dir.rglob("eval.json")):
         print(f"[reproduce] no finished run under {runs_dir}: no report", flush=True)

@@ -65,3 +65,32 @@ def test_the_judged_orderings_are_the_papers_in_the_planned_cells(tuned):
             envs.add((label, cfg.algo.name == "ppo"))
     judged = [c for c in paper.paper_claims() if (c[0], c[1].startswith("ppo-")) in envs]
     assert len(judged) == PLAN["judged_orderings"] == 39
+
+
+def test_the_third_edition_refuses_to_start_before_the_tuned_configs_exist(tmp_path):
+    runs = reproduce.plan(["ed3_ppo"], more_seeds=None)
+    with pytest.raises(SystemExit, match=r"no tuned config for ppo_ann, ppo_osfd in .*tune.py writes them"):
+        reproduce.check_tuned(runs, tmp_path)
+    for m in ("ppo_ann", "ppo_osfd"):
+        (tmp_path / f"{m}.yaml").write_text("# @package _global_\n")
+    reproduce.check_tuned(runs, tmp_path)
+
+
+def test_a_run_made_by_other_training_code_is_not_done_in_an_edition_of_one_code(tmp_path, capsys):
+    run = reproduce.plan(["ed3_ppo"], more_seeds=None)[0]
+    d = tmp_path / run.sweep / run.name
+    d.mkdir(parents=True)
+    config: dict = {}
+    for key, value in reproduce.sweep_settings(run.sweep).items():  # what the sweep file sets, as a run has it
+        *parents, leaf = key.split(".")
+        node = config
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    (d / "config.yaml").write_text(yaml.safe_dump(config))
+    (d / "eval.json").write_text("{}")
+    (d / "run.json").write_text(f'{{"command": "{run.command}", "training_code": "sha256:aaaaaaaaaaaaaaaa"}}')
+    assert reproduce.is_done(run, tmp_path, code="sha256:aaaaaaaaaaaaaaaa")
+    assert not reproduce.is_done(run, tmp_path, code="sha256:bbbbbbbbbbbbbbbb")
+    assert "made by training code sha256:aaaaaaaaaaaaaaaa, this edition runs at sha256:bbbb" in capsys.readouterr().out
+    assert reproduce.is_done(run, tmp_path)  # the second edition asks no code
