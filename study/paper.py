@@ -47,6 +47,7 @@ from osfd_torchrl.report.stats import MARGINS, Contrast, holm, margin_for, verdi
 from osfd_torchrl.report.tables import (
     _table,
     cell_values,
+    epsilon_mean,
     final_mean,
     fmt_value,
     grouped,
@@ -231,12 +232,25 @@ def resolved_line(verdicts: list[Judged]) -> str:
 def _claims_section(scores: dict[tuple[str, str], list[float]],
                     first: dict[tuple[str, str], list[float]] | None = None,
                     chance: set[tuple[str, str]] = frozenset(),
-                    first_chance: set[tuple[str, str]] = frozenset()) -> list[str]:
+                    first_chance: set[tuple[str, str]] = frozenset(),
+                    epsilon: tuple[str, dict, set] | None = None) -> list[str]:
     """The claims table; ``first``: the same cells at their first ``FIRST_SEEDS`` seeds, shown as a column
     (with its tally) when some claim's cell has more seeds than that; ``chance``: the cells at chance
-    (``at_chance``), for the *both at chance* verdict."""
+    (``at_chance``), for the *both at chance* verdict; ``epsilon``: (label, the cells' epsilon-greedy
+    evaluation returns, their cells at chance), shown as two more columns with their own tally."""
     rows, verdicts = _judged_claims(scores, with_paper=True, chance=chance)
     header = ["env", "paper's claim", "paper's difference", "ours [95% CI]", "verdict"]
+    eps_text = ""
+    if epsilon is not None:
+        label, eps_scores, eps_chance = epsilon
+        eps_rows, eps_verdicts = _judged_claims(eps_scores, with_paper=False, chance=eps_chance)
+        by_claim = {(r[0], r[1]): r[2:] for r in eps_rows}
+        rows = [[*r, *by_claim.get((r[0], r[1]), ["-", "-"])] for r in rows]
+        header += [f"{label} [95% CI]", f"verdict ({label})"]
+        tallied = tally(eps_verdicts)
+        eps_text = (f" Judged by the {label} evaluation (the same boards, a uniform random action with that "
+                    f"probability per step: DQN's own protocol; secondary): " + tallied[0].lower() + tallied[1:]
+                    + f" `{label}: {resolved_line(eps_verdicts)}`.")
     second_look = ""
     if first is not None and any(len(v) > len(first.get(k, [])) for k, v in scores.items()):
         first_rows, first_verdicts = _judged_claims(first, with_paper=True, chance=first_chance)
@@ -252,7 +266,7 @@ def _claims_section(scores: dict[tuple[str, str], list[float]],
     return ["## The paper's orderings, tested", "",
             f"The paper's tables make {len(paper_claims())} orderings in the envs this project runs. Difference of "
             "seed means (winner per the paper minus the other) with its 95% Welch t interval; "
-            + MARGIN_NOTE + " " + tally(verdicts) + second_look, "", f"`{resolved_line(verdicts)}`", "",
+            + MARGIN_NOTE + " " + tally(verdicts) + second_look + eps_text, "", f"`{resolved_line(verdicts)}`", "",
             _table(header, rows), ""]
 
 
@@ -692,15 +706,75 @@ def _code_versions_section(runs: list[Run]) -> list[str]:
     return lines
 
 
-def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None) -> str:
-    """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section).
+def epsilon_label(runs: list[Run]) -> str | None:
+    """``"epsilon 0.05"`` where finished runs hold an epsilon-greedy evaluation (``"epsilon-greedy"`` where
+    their epsilons differ); None where none does."""
+    eps = {r.eval["epsilon_eval"].get("epsilon") for r in runs if epsilon_mean(r) is not None}
+    if not eps:
+        return None
+    return f"epsilon {next(iter(eps)):g}" if len(eps) == 1 and None not in eps else "epsilon-greedy"
+
+
+def _verdicts_by_claim(runs: list[Run], measure: Callable, baselines: list[RandomBaseline]) -> dict:
+    """(env, "winner > other") -> (verdict or "too few seeds", seeds a side) of the runs' ``measure``."""
+    scores = cell_values([r for r in runs if not r.is_sensitivity], measure)
+    rows, _ = _judged_claims(scores, with_paper=False, chance=at_chance(scores, baselines))
+    n = {(env, f"{w} > {lo}"): f"{len(scores[(env, w)])}/{len(scores[(env, lo)])}"
+         for env, w, lo in paper_claims() if (env, w) in scores and (env, lo) in scores}
+    return {(r[0], r[1]): (r[-1], n[(r[0], r[1])]) for r in rows}
+
+
+def editions_section(runs: list[Run], baselines: list[RandomBaseline], previous: list[Run],
+                     previous_baselines: list[RandomBaseline], name: str = "second edition") -> list[str]:
+    """The paper's orderings as ``previous`` (an earlier edition's runs, judged as its own report judged
+    them: every seed it ran) and as ``runs`` judged them, greedy and epsilon-greedy, one row per ordering."""
+    before = _verdicts_by_claim(previous, final_mean, previous_baselines)
+    now = _verdicts_by_claim(runs, final_mean, baselines)
+    label = epsilon_label(runs)
+    eps = _verdicts_by_claim(runs, epsilon_mean, baselines) if label else {}
+    rows = []
+    for env, win, lose in paper_claims():
+        key = (env, f"{win} > {lose}")
+        if key not in before and key not in now:
+            continue
+        b, g = before.get(key, ("not run", "-")), now.get(key, ("not run", "-"))
+        e = eps.get(key, ("not run", "-"))
+        same = "-" if "not run" in (b[0], g[0]) else ("same" if b[0] == g[0] else "changed")
+        rows.append([env, key[1], f"{b[0]} ({b[1]})", f"{g[0]} ({g[1]})", *([f"{e[0]}"] if label else []), same])
+    if not rows:
+        return []
+
+    def resolved(verdicts: dict) -> str:
+        judged = [v for v, _ in verdicts.values() if v != "too few seeds"]
+        return f"{sum(v in RESOLVED for v in judged)} of {len(judged)}"
+
+    header = ["env", "paper's claim", f"{name} (seeds a side)", "this edition, greedy (seeds a side)",
+              *([f"this edition, {label}"] if label else []), "greedy verdict"]
+    eps_line = f"; {label}: {resolved(eps)}" if label else ""
+    return [f"## The {name} beside this one", "",
+            f"Each paper ordering's verdict in the {name} (its runs, its seeds, its random baselines: as its own "
+            f"report judged it) and in this edition, whose runs are new runs at new configurations (each method at "
+            "its tuned config), not more seeds of the earlier ones. Resolved orderings (supported, contradicted, "
+            f"tied or both at chance): {name} {resolved(before)}; this edition, greedy {resolved(now)}{eps_line}.",
+            "", _table(header, rows), ""]
+
+
+def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None,
+                        previous: tuple[list[Run], list[RandomBaseline]] | None = None) -> str:
+    """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section);
+    ``previous``: an earlier edition's runs and baselines, its verdicts shown beside these (``editions_section``).
     Sensitivity runs (``Run.is_sensitivity``) appear only in their own, last section."""
     every, runs = runs, [r for r in runs if not r.is_sensitivity]
     scores = cell_values(runs, final_mean)
     ths = thresholds(runs)
     first = cell_values([r for r in runs if r.seed < FIRST_SEEDS], final_mean)
     chance, first_chance = at_chance(scores, baselines or []), at_chance(first, baselines or [])
-    parts = _cells_section(scores, runs) + _claims_section(scores, first, chance, first_chance)
+    label = epsilon_label(runs)
+    eps_scores = cell_values(runs, epsilon_mean)
+    epsilon = (label, eps_scores, at_chance(eps_scores, baselines or [])) if label else None
+    parts = _cells_section(scores, runs) + _claims_section(scores, first, chance, first_chance, epsilon)
+    if previous is not None:
+        parts += editions_section(runs, baselines or [], previous[0], previous[1])
     parts += _auc_claims_section(runs)
     parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
     parts += _energy_section(runs) + _random_section(scores, baselines or []) + _greedy_vs_training_section(runs)
@@ -708,8 +782,11 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
     return "\n".join(parts) + "\n"
 
 
-def write_comparison(runs_dir: Path, out: Path) -> Path:
+def write_comparison(runs_dir: Path, out: Path, previous: Path | None = None) -> Path:
+    """``out/comparison.md`` from the runs under ``runs_dir``; ``previous``: an earlier edition's runs
+    directory, whose verdicts the report shows beside these."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "comparison.md"
-    path.write_text(comparison_markdown(find_runs(runs_dir), find_random(runs_dir)))
+    before = (find_runs(previous), find_random(previous)) if previous is not None else None
+    path.write_text(comparison_markdown(find_runs(runs_dir), find_random(runs_dir), before))
     return path

@@ -547,7 +547,7 @@ def main(argv: list[str] | None = None) -> None:
                    cwd=ROOT, check=True)
     from paper import write_comparison
 
-    path = write_comparison(runs_dir, out)
+    path = write_comparison(runs_dir, out, previous=edition(2).runs if args.edition == 3 else None)
     print(f"[reproduce] progress: {out / 'progress.md'}; comparison with the paper: {path}")
 
 

@@ -242,6 +242,26 @@ def test_evaluate_seed_and_overrides_name_their_own_result(runs, capsys):
     assert "videos" not in result
 
 
+def test_evaluate_epsilon_replays_the_runs_own_epsilon_greedy_evaluation(tmp_path, capsys):
+    from osfd_torchrl.evaluate import main
+    from osfd_torchrl.train import train
+
+    torch.manual_seed(0)
+    run = tmp_path / "run"
+    train(cfg_of(*FAST, *RUNS["maze"][:-1], "eval.epsilon_episodes=3", "eval.epsilon=0.5"), run)
+    saved = json.loads((run / "eval.json").read_text())
+    seed = saved["seed"] + 10000
+    assert main([str(run), "--epsilon", "0.5"]) == 0
+    again = json.loads((run / "evaluate" / f"seed{seed}-epsilon0.5.json").read_text())
+    assert again["returns"] == saved["epsilon_eval"]["returns"] and again["episodes"] == 3
+    assert again["actions_sha256"] == saved["epsilon_eval"]["actions_sha256"]
+    assert again["epsilon"] == 0.5 and again["deterministic"] is False
+    assert main([str(run), "--epsilon", "0"]) == 0  # epsilon 0: the greedy actions of the run's boards
+    greedy = json.loads((run / "evaluate" / f"seed{seed}-epsilon0.json").read_text())
+    assert greedy["actions_sha256"] != again["actions_sha256"]
+    assert greedy["returns"][:2] == saved["returns"] and saved["episodes"] == 2  # the same boards, greedily
+
+
 @pytest.mark.parametrize("argv, match", [
     (["--episodes", "0"], "argument --episodes: '0': an integer >= 1"),
     (["--seed", "-1"], "argument --seed: '-1': an integer in 0..4294967295"),
@@ -250,6 +270,8 @@ def test_evaluate_seed_and_overrides_name_their_own_result(runs, capsys):
     (["radius=9"], "env.radius=9: null or an integer in 1..4"),
     (["colour=red"], "env.colour=red: not a key of this run's env"),
     (["radius"], "'radius': an env override is KEY=VALUE"),
+    (["--epsilon", "1.5"], "argument --epsilon: '1.5': a number in [0, 1]"),
+    (["--epsilon", "0.1", "--stochastic"], "--epsilon and --stochastic: pick one"),
 ])
 def test_bad_values_are_one_line_errors_naming_what_was_wrong(runs, capsys, argv, match):
     from osfd_torchrl.evaluate import main

@@ -269,3 +269,68 @@ def test_cells_whose_runs_come_from_several_commits_are_named_with_their_runs(tm
     text = comparison_markdown(find_runs(tmp_path))
     assert "1 of 1 cells pool runs made at more than one commit" in text
     assert "| maze-u_shape r=1 | dqn-osfd | aaaaaaa (2), bbbbbbb (1) |" in text
+
+
+def _with_epsilon(run_dir, mean, epsilon=0.05):
+    data = json.loads((run_dir / "eval.json").read_text())
+    data["epsilon_eval"] = {"epsilon": epsilon, "episodes": 20, "mean": mean, "std": 0.0, "returns": [mean]}
+    (run_dir / "eval.json").write_text(json.dumps(data))
+
+
+def test_the_epsilon_greedy_evaluation_is_judged_beside_the_greedy_one(tmp_path):
+    # greedy: OSFD far below the ANN; epsilon 0.05: OSFD above it (its greedy policy loops, a little noise frees it)
+    for seed in range(4):
+        osfd = make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.1 + 0.01 * seed)
+        ann = make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.9 - 0.01 * seed)
+        _with_epsilon(osfd, 0.9 - 0.01 * seed)
+        _with_epsilon(ann, 0.5 + 0.01 * seed)
+    text = comparison_markdown(find_runs(tmp_path))
+    assert "| verdict | epsilon 0.05 [95% CI] | verdict (epsilon 0.05) |" in text
+    row = row_of(text, "dqn-osfd > dqn-ann", "[")
+    assert "| contradicted | +0.370 [" in row and row.endswith("| supported |")
+    assert "Judged by the epsilon 0.05 evaluation" in text and "`epsilon 0.05: resolved orderings: 1 of 1`" in text
+
+
+def test_without_epsilon_greedy_evaluations_the_claims_table_has_no_epsilon_columns(tmp_path):
+    for seed in range(3):
+        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.1 + 0.01 * seed)
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.9 - 0.01 * seed)
+    text = comparison_markdown(find_runs(tmp_path))
+    assert "epsilon 0.05" not in text and "verdict (epsilon" not in text and "beside this one" not in text
+
+
+def test_the_previous_editions_verdicts_stand_beside_this_ones_ordering_by_ordering(tmp_path):
+    from paper import write_comparison
+
+    old, new = tmp_path / "old", tmp_path / "new"
+    for seed in range(5):  # the earlier edition: OSFD below the ANN; this one: above it, greedy and epsilon-greedy
+        make_run(old, f"osfd{seed}", family="osfd", seed=seed, ret=0.1 + 0.01 * seed)
+        make_run(old, f"ann{seed}", family="ann", seed=seed, ret=0.9 - 0.01 * seed)
+        make_run(old, f"drqn{seed}", family="drqn", seed=seed, ret=0.5 + 0.01 * seed)
+    for seed in range(10):
+        _with_epsilon(make_run(new, f"osfd{seed}", family="osfd", seed=seed, ret=0.9 - 0.001 * seed), 0.8)
+        _with_epsilon(make_run(new, f"ann{seed}", family="ann", seed=seed, ret=0.5 + 0.01 * seed), 0.8)
+    text = write_comparison(new, tmp_path / "out", previous=old).read_text()
+    section = text.split("## The second edition beside this one")[1].split("\n## ")[0]
+    row = row_of(section, "dqn-osfd > dqn-ann")
+    assert row == ("| maze-u_shape r=1 | dqn-osfd > dqn-ann | contradicted (5/5) | supported (10/10) | tied | "
+                   "changed |")
+    assert row_of(section, "dqn-osfd > dqn-drqn").endswith("| contradicted (5/5) | not run (-) | not run | - |")
+    assert "second edition 2 of 2; this edition, greedy 1 of 1; epsilon 0.05: 1 of 1." in section
+    alone = write_comparison(new, tmp_path / "alone").read_text()
+    assert "beside this one" not in alone
+
+
+def test_the_second_editions_verdicts_beside_the_third_are_those_its_own_report_gives():
+    from paper import _verdicts_by_claim
+
+    from osfd_torchrl.report.collect import find_random
+    from osfd_torchrl.report.tables import final_mean
+
+    root = Path(__file__).parents[1] / "study" / "results" / "reproduction"
+    got = _verdicts_by_claim(find_runs(root / "runs"), final_mean, find_random(root / "runs"))
+    table = (root / "comparison.md").read_text().split("## The paper's orderings, tested")[1].split("\n## ")[0]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in table.splitlines()
+            if line.startswith("| ") and " > " in line]
+    assert len(rows) == len(got) == 44
+    assert {(r[0], r[1]): r[4] for r in rows} == {k: v for k, (v, _) in got.items()}

@@ -32,6 +32,13 @@ def final_mean(run: Run) -> float | None:
     return float(run.eval["mean"]) if run.finished else None
 
 
+def epsilon_mean(run: Run) -> float | None:
+    """The final epsilon-greedy evaluation's mean return (eval.json's ``epsilon_eval``, written with
+    ``eval.epsilon_episodes`` > 0); None where the run has none."""
+    eps = run.eval.get("epsilon_eval") if run.finished else None
+    return float(eps["mean"]) if isinstance(eps, dict) and "mean" in eps else None
+
+
 def setting(env: dict, key: str) -> str:
     """``env.<key>`` as a label: noise absent is 0, radius absent (null) the full map."""
     if key == "noise":
