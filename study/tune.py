@@ -200,7 +200,7 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
     for m, spec in protocol["methods"].items():
         cells = protocol["cells"][spec["cells"]]
         trials = design(protocol, m)
-        rows, objective = [], {}
+        rows, objective, run_aucs = [], {}, {}
         done_all = True
         for k, levels in enumerate(trials):
             mine = [r for r in planned if r.method == m and r.trial == k]
@@ -211,7 +211,7 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
             for c in cells:
                 vals = [scores[r]["auc"] for r in done if r.cell == c]
                 per_cell.append(f"{np.mean(vals):+.3f}" if vals else "-")
-            aucs = [scores[r]["auc"] for r in done]
+            aucs = run_aucs[k] = [scores[r]["auc"] for r in done]
             spread = [scores[r]["spread"] for r in done]
             finals = [scores[r]["final"] for r in done]
             flips = [scores[r]["flips"] for r in done]
@@ -232,12 +232,35 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
                   + f". Fixed: `{' '.join(spec['fixed'])}`.", "",
                   "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows] + [""]
+        if done_all and objective:
+            lines += [main_effects(trials, run_aucs, generated), ""]
     lines += ["## Normalisation", "", "| cell | low | high | random policy (normalised) |", "|---|---|---|---|"]
     for c, (lo, hi) in bounds.items():
         rnd = protocol.get("random", {}).get(c)
         lines.append(f"| {c} | {lo:g} | {hi:g} | {(rnd - lo) / (hi - lo):+.3f} |" if rnd is not None
                      else f"| {c} | {lo:g} | {hi:g} | - |")
     return "\n".join(lines) + "\n", winners
+
+
+def main_effects(trials: list[dict[str, int]], run_aucs: dict[int, list[float]], generated: dict) -> str:
+    """A sentence: each factor's main effect on the normalised AUC (the mean over the runs of the trials at
+    "+" minus the mean over those at "-": the design is balanced, so each level holds every cell and seed
+    equally) with its 95% Welch interval over runs; in a fraction, a main effect is aliased with
+    interactions of its generators (named)."""
+    from osfd_torchrl.report.stats import welch_contrast
+
+    parts = []
+    for f in trials[0]:
+        plus = [a for k, lv in enumerate(trials) if lv[f] for a in run_aucs[k]]
+        minus = [a for k, lv in enumerate(trials) if not lv[f] for a in run_aucs[k]]
+        c = welch_contrast([plus, minus], (1, -1))
+        point, low, high = (round(v, 3) + 0.0 for v in (c.point, c.lo, c.hi))  # + 0.0: no "-0.000"
+        parts.append(f"{f} {point:+.3f} [{low:+.3f}, {high:+.3f}]")
+    alias = (" In this fraction each generated factor's effect is also its generators' interaction ("
+             + "; ".join(f"{f} = {' x '.join(g)}" for f, g in generated.items()) + "), and the base factors' "
+             "effects carry two-factor interactions of the others: a screening, not a proof.") if generated else ""
+    return ("Main effects on the normalised AUC (+ minus -, over the runs at each level, 95% Welch interval): "
+            + ", ".join(parts) + "." + alias)
 
 
 def tuned_config(protocol: dict, method: str, trial: int) -> str:

@@ -102,3 +102,23 @@ def test_a_protocol_with_unequal_budgets_is_refused(tmp_path):
     bad.write_text(yaml.safe_dump(data))
     with pytest.raises(SystemExit, match="unequal trial counts"):
         tune.load_protocol(bad)
+
+
+def test_main_effects_name_the_factor_that_moves_the_objective(protocol, tmp_path):
+    runs = [r for r in tune.plan(protocol) if r.method == "osfd"]
+    levels = tune.design(protocol, "osfd")
+    lo, hi = protocol["bounds"]["env=s_shape"]
+    for r in runs:
+        if r.cell != "env=s_shape":
+            lo_c, hi_c = protocol["bounds"][r.cell]
+        else:
+            lo_c, hi_c = lo, hi
+        frac = (0.8 if levels[r.trial]["init"] else 0.4) + 0.01 * (r.seed - 100)  # init alone moves it
+        value = lo_c + frac * (hi_c - lo_c)
+        _plant(tmp_path / "runs" / r.sweep / r.name, [value] * 3, value)
+    text, winners = tune.summarize(protocol, tmp_path / "runs")
+    line = next(s for s in text.splitlines() if s.startswith("Main effects"))
+    assert "init +0.400 [" in line and "lr +0.000 [" in line and "psi +0.000 [" in line
+    assert "init = lr x target" in line and "screening" in line
+    assert levels[winners["osfd"]]["init"] == 1
+    assert text.count("Main effects") == 1  # only a method whose trials are all done
