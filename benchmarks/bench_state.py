@@ -15,7 +15,14 @@ Then the replay item's bytes (``QLearner.replay_item_bytes``) and the state's sh
 ``phase osfd-ann dqn grid maze collect: +95 us/frame`` and ``replay bytes osfd/ann dqn grid maze: 18.7x`` end
 the output: the numbers to cut, measured in one run.
 
-Usage: python benchmarks/bench_state.py [--envs maze pacman] [--frames 1500]
+``--layout-probe`` measures what the state's *layout* costs, apart from the neuron: the ANN's loop again
+with a carried dummy state of the OSFD grid net's bytes (1,056 membrane + 1,056 feature floats per board),
+held in 6 keys (today's ``lif_v0..2``, ``lif_psi0..2``), 2 (all membranes, all features: TorchRL's LSTM
+carries ``h`` and ``c``) or 1, each read and written anew at every step and stored with the transition as
+the OSFD learner stores its state. Lines ``layout probe dqn grid maze <k> keys collect: +X us/frame`` (and
+store, sample) give each layout's cost over the stateless ANN, measured in one run.
+
+Usage: python benchmarks/bench_state.py [--envs maze pacman] [--frames 1500] [--layout-probe]
 """
 
 from __future__ import annotations
@@ -24,6 +31,9 @@ import argparse
 import time
 
 import torch
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import TensorDictPrimer
 
 from osfd_torchrl.training.builders import build_env
 from osfd_torchrl.training.collectors import make_collector
@@ -43,12 +53,49 @@ def best_of(fn, rounds: int = 5) -> float:
     return best
 
 
-def phases(model: str, env: str, frames: int) -> dict[str, float]:
+GRID_STATE = (32 * 3 * 3 + 64 * 2 * 2 + 512,) * 2  # floats per board: membranes, features (grid net, r=1)
+
+
+class CarriedState(TensorDictModuleBase):
+    """A dummy recurrent state of ``sizes`` floats per board in ``len(sizes)`` keys: read at every step and
+    written anew to ``("next", key)`` (as a LIF core writes its state), zeros at reset (its primer)."""
+
+    def __init__(self, sizes: tuple[int, ...]) -> None:
+        super().__init__()
+        self.sizes = sizes
+        self.keys_ = [f"probe_s{i}" for i in range(len(sizes))]
+        self.in_keys, self.out_keys = list(self.keys_), [("next", k) for k in self.keys_]
+
+    def make_tensordict_primer(self):
+        return TensorDictPrimer(Composite({k: Unbounded(shape=(n,)) for k, n in zip(self.keys_, self.sizes)}),
+                                default_value=0.0, expand_specs=True)
+
+    def forward(self, td):
+        for k in self.keys_:
+            td.set(("next", k), td.get(k) * 0.5)  # a new tensor per key and step, as the kernel returns
+        return td
+
+
+def layout_sizes(keys: int) -> tuple[int, ...]:
+    """The grid net's state floats split into ``keys`` keys (6: per layer; 2: membranes, features; 1: all)."""
+    if keys == 6:
+        return (32 * 3 * 3, 64 * 2 * 2, 512) * 2
+    if keys == 2:
+        return GRID_STATE
+    return (sum(GRID_STATE),)
+
+
+def phases(model: str, env: str, frames: int, probe_keys: int = 0) -> dict[str, float]:
     cfg = compose_config("logger.progress=false", f"env={ENVS[env]}", "algo=ddqn", f"model={model}",
                          "model.backbone=grid", "check_finite=false")
     torch.manual_seed(0)
     learner = make_learner(cfg, build_env(cfg.env, 0, 1))
-    collector = make_collector(cfg, learner.policy, 10**9)
+    policy = learner.policy
+    if probe_keys:  # the ANN with a carried dummy state (--layout-probe), stored as OSFD stores its state
+        carried = CarriedState(layout_sizes(probe_keys))
+        policy = TensorDictSequential(carried, learner.policy)
+        learner.replay_keys = [*learner.replay_keys, *carried.keys_]
+    collector = make_collector(cfg, policy, 10**9)
     batches = iter(collector)
     seen = 0
     while seen < max(frames, int(cfg.algo.init_random_frames) + 200):  # warm-up: the buffer holds minibatches
@@ -71,7 +118,7 @@ def phases(model: str, env: str, frames: int) -> dict[str, float]:
     probe = build_env(cfg.env, 0, 1)
     item = learner.replay_item_bytes(probe)
     state = sum(t[0].numel() * t.element_size() for k, t in learner.buffer[:1].items(True, True)
-                if isinstance(k, str) and k in getattr(learner, "state_keys", []))
+                if isinstance(k, str) and (k in getattr(learner, "state_keys", []) or k.startswith("probe_")))
     probe.close()
     every = float(cfg.algo.train_every)
     return {"collect": collect * 1e6, "store": store * 1e6, "sample": sample * 1e6, "loss": loss * 1e6,
@@ -81,6 +128,8 @@ def phases(model: str, env: str, frames: int) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
+    ap.add_argument("--layout-probe", action="store_true", help="also the ANN with a dummy state of the grid "
+                    "net's bytes in 6, 2 and 1 keys (the layout's own cost)")
     ap.add_argument("--frames", type=int, default=1500, help="warm-up frames before timing (at least the "
                                                               "config's init_random_frames + 200)")
     args = ap.parse_args()
@@ -99,6 +148,14 @@ def main() -> None:
             lines.append(f"phase osfd-ann dqn grid {env} {phase}: {o[phase] - a[phase]:+.0f} us/{unit}")
         lines.append(f"replay bytes osfd/ann dqn grid {env}: {o['item_bytes'] / a['item_bytes']:.1f}x "
                      f"({o['item_bytes']} vs {a['item_bytes']}; state {o['state_bytes']})")
+        if args.layout_probe:
+            for keys in (6, 2, 1):
+                r = phases("ann", env, args.frames, probe_keys=keys)
+                print(f"{f'ann+{keys} keys ' + env:<22}{r['collect']:>9.0f}{r['store']:>8.1f}{r['sample']:>9.0f}"
+                      f"{r['loss']:>9.0f}{r['frame']:>9.0f}{'':>9}{r['state_bytes']:>9}")
+                for phase, unit in (("collect", "frame"), ("store", "frame"), ("sample", "update")):
+                    lines.append(f"layout probe dqn grid {env} {keys} keys {phase}: "
+                                 f"{r[phase] - a[phase]:+.0f} us/{unit}")
     print()
     print("\n".join(lines))
 
