@@ -196,7 +196,7 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
              "over cells and seeds. "
              "The winner (**bold**) is marked once "
              "every run of its method is done.", ""]
-    winners = {}
+    winners, winner_rows = {}, []
     for m, spec in protocol["methods"].items():
         cells = protocol["cells"][spec["cells"]]
         trials = design(protocol, m)
@@ -222,8 +222,12 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
                          f"{np.mean(spread):.3f}" if spread else "-", f"{np.mean(flips):.1f}" if flips else "-",
                          f"{np.mean(finals):+.3f}" if finals else "-", f"{len(done)}/{len(mine)}"])
         if done_all and objective:
-            winners[m] = max(objective, key=objective.get)
-            rows[winners[m]] = [f"**{v}**" for v in rows[winners[m]]]
+            winners[m] = k_best = max(objective, key=objective.get)
+            changed = [o for f, lv in trials[k_best].items() if lv for o in protocol["levels"][f][1].split()]
+            winner_rows.append([m, str(k_best), " ".join(f"`{o}`" for o in changed) or "(the defaults)",
+                                f"{objective[k_best][0]:+.3f} / {objective[0][0]:+.3f}",
+                                f"{-objective[k_best][1]:.3f} / {-objective[0][1]:.3f}"])
+            rows[k_best] = [f"**{v}**" for v in rows[k_best]]
         generated = spec.get("generated") or {}
         gen_text = "; generated (odd parity of): " + ", ".join(f"{f} <- {', '.join(g)}" for f, g in generated.items())
         header = ["trial", "factors at +", *(f"{c} AUC" for c in cells), "objective", "spread", "flips", "final",
@@ -234,6 +238,13 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
         lines += ["| " + " | ".join(r) + " |" for r in rows] + [""]
         if done_all and objective:
             lines += [main_effects(trials, run_aucs, generated), ""]
+    if winner_rows:
+        header = ["method", "winner (trial)", "its settings other than the defaults (trial 0)",
+                  "objective: winner / defaults", "spread: winner / defaults"]
+        lines += ["## Winners", "", "Each complete method's winner, as `osfd_torchrl/conf/tuned/<method>.yaml` "
+                  "(`+tuned=<method>`), beside its trial 0 (the library's defaults).", "",
+                  "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in winner_rows] + [""]
     lines += ["## Normalisation", "", "| cell | low | high | random policy (normalised) |", "|---|---|---|---|"]
     for c, (lo, hi) in bounds.items():
         rnd = protocol.get("random", {}).get(c)

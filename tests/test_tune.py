@@ -122,3 +122,6 @@ def test_main_effects_name_the_factor_that_moves_the_objective(protocol, tmp_pat
     assert "init = lr x target" in line and "screening" in line
     assert levels[winners["osfd"]]["init"] == 1
     assert text.count("Main effects") == 1  # only a method whose trials are all done
+    winner = next(s for s in text.split("## Winners")[1].splitlines() if s.startswith("| osfd |"))
+    assert f"| osfd | {winners['osfd']} | " in winner and "`model.init=firing`" in winner
+    assert "+0.805 / +0.405" in winner  # the winner's objective beside the defaults' (seeds 100, 101: +0.005)
