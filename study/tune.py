@@ -196,11 +196,11 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
              "over cells and seeds. "
              "The winner (**bold**) is marked once "
              "every run of its method is done.", ""]
-    winners = {}
+    winners, winner_rows = {}, []
     for m, spec in protocol["methods"].items():
         cells = protocol["cells"][spec["cells"]]
         trials = design(protocol, m)
-        rows, objective = [], {}
+        rows, objective, run_aucs = [], {}, {}
         done_all = True
         for k, levels in enumerate(trials):
             mine = [r for r in planned if r.method == m and r.trial == k]
@@ -211,7 +211,7 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
             for c in cells:
                 vals = [scores[r]["auc"] for r in done if r.cell == c]
                 per_cell.append(f"{np.mean(vals):+.3f}" if vals else "-")
-            aucs = [scores[r]["auc"] for r in done]
+            aucs = run_aucs[k] = [scores[r]["auc"] for r in done]
             spread = [scores[r]["spread"] for r in done]
             finals = [scores[r]["final"] for r in done]
             flips = [scores[r]["flips"] for r in done]
@@ -222,8 +222,12 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
                          f"{np.mean(spread):.3f}" if spread else "-", f"{np.mean(flips):.1f}" if flips else "-",
                          f"{np.mean(finals):+.3f}" if finals else "-", f"{len(done)}/{len(mine)}"])
         if done_all and objective:
-            winners[m] = max(objective, key=objective.get)
-            rows[winners[m]] = [f"**{v}**" for v in rows[winners[m]]]
+            winners[m] = k_best = max(objective, key=objective.get)
+            changed = [o for f, lv in trials[k_best].items() if lv for o in protocol["levels"][f][1].split()]
+            winner_rows.append([m, str(k_best), " ".join(f"`{o}`" for o in changed) or "(the defaults)",
+                                f"{objective[k_best][0]:+.3f} / {objective[0][0]:+.3f}",
+                                f"{-objective[k_best][1]:.3f} / {-objective[0][1]:.3f}"])
+            rows[k_best] = [f"**{v}**" for v in rows[k_best]]
         generated = spec.get("generated") or {}
         gen_text = "; generated (odd parity of): " + ", ".join(f"{f} <- {', '.join(g)}" for f, g in generated.items())
         header = ["trial", "factors at +", *(f"{c} AUC" for c in cells), "objective", "spread", "flips", "final",
@@ -232,12 +236,42 @@ def summarize(protocol: dict, runs_dir: Path) -> tuple[str, dict[str, int]]:
                   + f". Fixed: `{' '.join(spec['fixed'])}`.", "",
                   "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows] + [""]
+        if done_all and objective:
+            lines += [main_effects(trials, run_aucs, generated), ""]
+    if winner_rows:
+        header = ["method", "winner (trial)", "its settings other than the defaults (trial 0)",
+                  "objective: winner / defaults", "spread: winner / defaults"]
+        lines += ["## Winners", "", "Each complete method's winner, as `osfd_torchrl/conf/tuned/<method>.yaml` "
+                  "(`+tuned=<method>`), beside its trial 0 (the library's defaults).", "",
+                  "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in winner_rows] + [""]
     lines += ["## Normalisation", "", "| cell | low | high | random policy (normalised) |", "|---|---|---|---|"]
     for c, (lo, hi) in bounds.items():
         rnd = protocol.get("random", {}).get(c)
         lines.append(f"| {c} | {lo:g} | {hi:g} | {(rnd - lo) / (hi - lo):+.3f} |" if rnd is not None
                      else f"| {c} | {lo:g} | {hi:g} | - |")
     return "\n".join(lines) + "\n", winners
+
+
+def main_effects(trials: list[dict[str, int]], run_aucs: dict[int, list[float]], generated: dict) -> str:
+    """A sentence: each factor's main effect on the normalised AUC (the mean over the runs of the trials at
+    "+" minus the mean over those at "-": the design is balanced, so each level holds every cell and seed
+    equally) with its 95% Welch interval over runs; in a fraction, a main effect is aliased with
+    interactions of its generators (named)."""
+    from osfd_torchrl.report.stats import welch_contrast
+
+    parts = []
+    for f in trials[0]:
+        plus = [a for k, lv in enumerate(trials) if lv[f] for a in run_aucs[k]]
+        minus = [a for k, lv in enumerate(trials) if not lv[f] for a in run_aucs[k]]
+        c = welch_contrast([plus, minus], (1, -1))
+        point, low, high = (round(v, 3) + 0.0 for v in (c.point, c.lo, c.hi))  # + 0.0: no "-0.000"
+        parts.append(f"{f} {point:+.3f} [{low:+.3f}, {high:+.3f}]")
+    alias = (" In this fraction each generated factor's effect is also its generators' interaction ("
+             + "; ".join(f"{f} = {' x '.join(g)}" for f, g in generated.items()) + "), and the base factors' "
+             "effects carry two-factor interactions of the others: a screening, not a proof.") if generated else ""
+    return ("Main effects on the normalised AUC (+ minus -, over the runs at each level, 95% Welch interval): "
+            + ", ".join(parts) + "." + alias)
 
 
 def tuned_config(protocol: dict, method: str, trial: int) -> str:
