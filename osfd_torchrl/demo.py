@@ -56,7 +56,7 @@ def main(frames: int = 3000, seed: int = 0) -> None:
         collector.update_policy_weights_()
     collector.shutdown()
     last = data
-    rates = [(last["next", k] != 0).float().mean().item() for k in qnet.membrane_keys]
+    rates = [(v != 0).float().mean().item() for v in qnet.layer_views(last["next", qnet.membrane_key], "v")]
     print(f"\n{frames} frames in {time.time() - start:.1f}s; episodes: {len(returns)}")
     if returns:
         k = max(1, len(returns) // 5)

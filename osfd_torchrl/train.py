@@ -103,9 +103,12 @@ def make_logger(cfg: DictConfig, run_dir: Path):
 
 
 def membrane_snapshot(core, data, prefix: str, n: int = 2000) -> dict[str, torch.Tensor]:
-    """Up to ``n`` residual membrane values per LIF layer from a collected batch (copied to the CPU)."""
-    return {f"{prefix}lif{i}": data["next", k].flatten()[:n].to("cpu", copy=True)
-            for i, k in enumerate(core.membrane_keys)}
+    """Up to ``n`` residual membrane values per LIF layer from a collected batch (copied to the CPU);
+    none for a core that carries no membrane."""
+    if core.membrane_key is None:
+        return {}
+    return {f"{prefix}lif{i}": v.flatten()[:n].to("cpu", copy=True)
+            for i, v in enumerate(core.layer_views(data["next", core.membrane_key], "v"))}
 
 
 def episode_stats(data) -> dict[str, list[float]]:

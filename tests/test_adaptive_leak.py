@@ -126,8 +126,9 @@ def test_each_reading_compares_what_it_names():
 
 def test_the_input_reading_keeps_each_layer_input_as_its_state():
     core = make_model("osfd", (6, 3, 3), 4, backbone="grid", psi="input")
-    shapes = [tuple(core.make_tensordict_primer().primers[k].shape) for k in core.feature_keys]
-    assert shapes == [(6, 3, 3), tuple(core.layer_shapes[0]), tuple(core.layer_shapes[1])]
+    assert core.feature_shapes == [(6, 3, 3), core.layer_shapes[0], core.layer_shapes[1]]
+    packed = core.make_tensordict_primer().primers[core.feature_key].shape
+    assert packed == (6 * 3 * 3 + core.layer_shapes[0].numel() + core.layer_shapes[1].numel(),)
 
 
 def test_bad_readings_and_centres_name_themselves():
@@ -159,7 +160,7 @@ def test_only_the_legacy_reading_passes_a_gradient_through_tau():
             td[k] = torch.rand(4, *core._state_shapes[k]).requires_grad_()
         out = core(td)
         out["action_value"].sum().backward()
-        grad = td[core.feature_keys[0]].grad
+        grad = td[core.feature_key].grad
         assert (grad is not None and grad.abs().sum() > 0) == (psi == LEGACY_PSI), psi
 
 

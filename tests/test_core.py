@@ -23,11 +23,24 @@ def _td(core, batch, init=False, fill=0.0):
 
 def test_keys_follow_the_lstm_module_contract():
     core = make_model("osfd", (OBS,), 2, hidden_sizes=(8, 6), state_prefix="actor")
-    assert core.in_keys == ["observation", "actor_v0", "actor_v1", "actor_psi0", "actor_psi1", "is_init"]
-    assert core.out_keys == ["action_value", *[("next", k) for k in core.in_keys[1:5]]]
+    assert core.in_keys == ["observation", "actor_v", "actor_psi", "is_init"]
+    assert core.out_keys == ["action_value", ("next", "actor_v"), ("next", "actor_psi")]
     primer = core.make_tensordict_primer()
     assert set(primer.primers.keys()) == set(core.state_keys)
-    assert primer.primers["actor_v0"].shape == (8,) and primer.primers["actor_v1"].shape == (6,)
+    assert primer.primers["actor_v"].shape == (14,) and primer.primers["actor_psi"].shape == (14,)
+
+
+def test_layer_views_give_each_layers_part_of_the_packed_state():
+    core = make_model("osfd", (OBS,), 2, hidden_sizes=(8, 6))
+    packed = torch.arange(3 * 14.0).reshape(3, 14)
+    v0, v1 = core.layer_views(packed, "v")
+    assert v0.shape == (3, 8) and v1.shape == (3, 6)
+    assert torch.equal(v0, packed[:, :8]) and torch.equal(v1, packed[:, 8:])
+    assert torch.equal(core._pack([v0, v1], 1), packed)
+    with pytest.raises(ValueError, match="a 'v' state ends in 14 values"):
+        core.layer_views(packed[:, :10], "v")
+    with pytest.raises(ValueError, match="kind must be 'v'"):
+        core.layer_views(packed, "membrane")
 
 
 def test_membrane_resets_at_episode_start():
@@ -50,11 +63,11 @@ def test_residual_membrane_is_carried_to_the_next_step():
     core = lively(make_model("osfd_fixed", (OBS,), 2, hidden_sizes=(16,), tau=0.5))
     td = _td(core, (3,), fill=0.0)
     v0 = torch.rand(3, 16) * 0.9  # below threshold: carried potential is 0.5 * v0 on top of the current
-    td["lif_v0"] = v0
+    td["lif_v"] = v0
     out = core(td)
     current = core.synapses[0](td["observation"])
     u = current + 0.5 * v0
-    assert torch.allclose(out["next", "lif_v0"], u - (u > 1).float())
+    assert torch.allclose(out["next", "lif_v"], u - (u > 1).float())
 
 
 def test_step_by_step_rollout_equals_one_sequence_call_with_resets_inside():
@@ -63,9 +76,8 @@ def test_step_by_step_rollout_equals_one_sequence_call_with_resets_inside():
     env.append_transform(Compose(InitTracker(), core.make_tensordict_primer()))
     data = env.rollout(150, policy, break_when_any_done=False)
     assert data["is_init"][1:].any(), "the rollout should contain resets"
-    assert data["next", "lif_v1"].abs().sum() > 0, "membranes should be non-trivial"
-    replay = data.exclude("action_value", "chosen_action_value", ("next", "lif_v0"), ("next", "lif_v1"),
-                          ("next", "lif_psi0"), ("next", "lif_psi1"))
+    assert core.layer_views(data["next", "lif_v"])[1].abs().sum() > 0, "membranes should be non-trivial"
+    replay = data.exclude("action_value", "chosen_action_value", ("next", "lif_v"), ("next", "lif_psi"))
     with set_recurrent_mode(True):
         seq = core(replay.clone())
     torch.testing.assert_close(seq["action_value"], data["action_value"])

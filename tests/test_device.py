@@ -339,7 +339,7 @@ def test_a_core_on_another_device_runs_the_reference_path(backbone, shape, monke
     with torch.no_grad():
         out = model(_state_td(model, META))
     model(_state_td(model, META))
-    assert out["action_value"].device == META and out["next", model.membrane_keys[0]].device == META
+    assert out["action_value"].device == META and out["next", model.membrane_key].device == META
     assert calls and set(calls) == {"reference_layer_step"}, calls
     if backend.unavailable_reason() is None:  # backend="auto" (above) falls back; an explicit "fused" refuses
         strict = make_model("osfd", shape, 4, hidden_sizes=(16, 16), backbone=backbone, backend="fused").to(META)

@@ -58,7 +58,7 @@ def test_load_policy_reproduces_the_runs_own_evaluation_exactly(runs, name):
     saved = json.loads((run / "eval.json").read_text())
     policy = load_policy(run)
     primer = get_primers_from_module(policy)
-    assert set(primer.primers.keys()) >= {"actor_v0" if name == "pacman" else "lif_v0"}
+    assert set(primer.primers.keys()) >= {"actor_v" if name == "pacman" else "lif_v"}
     cfg = policy.config
     result, _ = metered_evaluation(load_env(run), policy, cfg.eval.episodes, cfg.eval.max_steps, networks=policy.policy)
     assert result["returns"] == saved["returns"] and result["lengths"] == saved["lengths"]
@@ -111,7 +111,7 @@ def test_a_loaded_policy_runs_in_a_plain_rollout_and_a_collector(runs):
     env = load_env(runs["maze"], seed=3)
     env.append_transform(get_primers_from_module(policy))
     data = env.rollout(20, policy, break_when_any_done=True)
-    assert not data["action"].requires_grad and ("next", "lif_v0") in data.keys(True)
+    assert not data["action"].requires_grad and ("next", "lif_v") in data.keys(True)
     again = load_env(runs["maze"], seed=3)
     again.append_transform(get_primers_from_module(policy))
     assert (again.rollout(20, policy, break_when_any_done=True)["action"] == data["action"]).all()
@@ -120,7 +120,7 @@ def test_a_loaded_policy_runs_in_a_plain_rollout_and_a_collector(runs):
     collector = Collector(batched, policy, frames_per_batch=40, total_frames=40, auto_register_policy_transforms=True)
     batch = next(iter(collector))
     collector.shutdown()
-    assert batch.numel() == 40 and ("next", "lif_v1") in batch.keys(True)
+    assert batch.numel() == 40 and ("next", "lif_psi") in batch.keys(True)
     stochastic = load_policy(runs["maze"], deterministic=False)  # epsilon-greedy at the run's final epsilon
     saved = torch.load(runs["maze"] / "checkpoint.pt", weights_only=True)["learner"]["explore"]["eps"]
     assert not stochastic.deterministic and float(stochastic.policy[-1].eps) == float(saved) < 1.0

@@ -24,7 +24,7 @@ def test_the_dqn_pipeline_example_collects_its_budget_and_learns_from_stored_sta
     result = _load(EXAMPLE).main(frames=200)
     assert result["frames"] == 200 and result["updates"] == 50  # one update per 4 frames
     assert math.isfinite(result["last_loss"]) and result["weight_change"] > 0
-    assert result["state_keys"] == ["lif_v0", "lif_v1", "lif_psi0", "lif_psi1"]
+    assert result["state_keys"] == ["lif_v", "lif_psi"]
     data = result["last_batch"]
     done, init = data["next", "done"].squeeze(-1), data["is_init"].squeeze(-1)
     assert init.any(), "a 100-step batch of a maze with 100-step episodes holds an episode start"

@@ -250,7 +250,7 @@ def test_a_state_of_another_dtype_is_refused_naming_the_key():
     from osfd_torchrl import make_model
 
     core = make_model("osfd", (6, 3, 3), 4, backbone="grid")
-    with pytest.raises(TypeError, match="state 'lif_v0' is torch.float64, the core computes in torch.float32"):
+    with pytest.raises(TypeError, match="state 'lif_v' is torch.float64, the core computes in torch.float32"):
         core(_step_td(core, 2, torch.float64))
 
 
@@ -282,8 +282,8 @@ def test_check_finite_refuses_a_nan_input_or_state_naming_it_and_is_off_by_defau
     with pytest.raises(ValueError, match="'observation' holds a NaN or an infinity"):
         core(td.clone())
     td = _step_td(core, 3)
-    td["lif_psi0"][0, 0] = float("inf")
-    with pytest.raises(ValueError, match="'lif_psi0' holds a NaN"):
+    td["lif_psi"][0, 0] = float("inf")
+    with pytest.raises(ValueError, match="'lif_psi' holds a NaN"):
         core(td)
     quiet = make_model("osfd", (4,), 2, hidden_sizes=(8,))
     nan = _step_td(quiet, 1)

@@ -17,7 +17,7 @@ from osfd_torchrl import make_model
 
 pytestmark = pytest.mark.core
 
-STATE = ["lif_v0", "lif_v1", "lif_psi0", "lif_psi1"]
+STATE = ["lif_v", "lif_psi"]
 
 
 def _check_carried(data, keys=STATE):
@@ -156,7 +156,7 @@ def test_ppo_on_spiking_actor_and_critic_starts_with_unit_importance_weights():
                           auto_register_policy_transforms=True)
     data = next(iter(collector)).exclude("state_value")
     collector.shutdown()
-    assert data.shape == (2, 64) and "critic_v0" in data.keys()
+    assert data.shape == (2, 64) and "critic_v" in data.keys()
     gae = GAE(gamma=0.98, lmbda=0.95, value_network=critic, vectorized=True)
     assert not gae.deactivate_vmap
     with torch.no_grad(), set_recurrent_mode(True):

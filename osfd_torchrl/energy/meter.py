@@ -108,7 +108,8 @@ class EnergyMeter:
                 for leaf in _leaves(consumer):
                     spike_fed[id(leaf)] = (f"core{c_idx}.{'readout' if consumer is core.readout else f'l{i + 1}'}",
                                            self.neurons[names[i]], scale)
-            self._hooks.append(core.register_forward_hook(self._membrane_hook(core, names)))
+            if core.membrane_key is not None:  # a carried membrane to sample
+                self._hooks.append(core.register_forward_hook(self._membrane_hook(core, names)))
         first = True
         for name, mod in self.model.named_modules():
             if isinstance(mod, (nn.Linear, nn.Conv2d, nn.LSTM)):
@@ -142,11 +143,11 @@ class EnergyMeter:
     def _membrane_hook(self, core: LIFCore, names: list[str]):
         def hook(mod, args, out):
             td = out
-            for key, name in zip(core.membrane_keys, names):
+            for v, name in zip(core.layer_views(td.get(("next", core.membrane_key)), "v"), names):
                 stats = self.neurons[name]
                 have = sum(m.numel() for m in stats.membranes)
                 if have < self.membrane_samples:
-                    v = td.get(("next", key)).detach().flatten()
+                    v = v.detach().flatten()
                     stats.membranes.append(v[: self.membrane_samples - have].to("cpu", copy=True))
 
         return hook

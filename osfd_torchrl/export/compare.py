@@ -77,8 +77,8 @@ def policy_trace(core, observations: torch.Tensor, is_init: torch.Tensor) -> Tra
             td = core(td)
             outs.append(td[core.out_key][0])
             state = {k: td["next", k] for k in core.state_keys}
-            for i, k in enumerate(core.membrane_keys):
-                mems[i].append(state[k][0])
+            for i, v in enumerate(core.layer_views(state[core.membrane_key][0], "v")):
+                mems[i].append(v)
     else:  # stateless (qann, snn): the membranes from the currents the synapses produce, through lif_step
         currents: list[list[torch.Tensor]] = [[] for _ in core.synapses]
         hooks = [syn.register_forward_hook(lambda m, a, out, i=i: currents[i].append(out.detach()))

@@ -55,10 +55,10 @@ def layer_activity(core: LIFCore, td: TensorDictBase) -> list[dict[str, torch.Te
         layer: dict[str, torch.Tensor] = {}
         if spikes[i]:
             layer["rate"] = torch.stack([s.reshape(n, -1).float().mean(1) for s in spikes[i]]).mean(0)
-        if core.adaptive and core.feature_keys:
+        if core.adaptive and core.feature_key:
             c = currents[i][0]
             f = core.leak_feature(i, c, inputs[i][0])
-            psi = flat[core.feature_keys[i]].reshape(f.shape)
+            psi = core.layer_views(flat[core.feature_key], "psi")[i].reshape(f.shape)
             tau = adaptive_tau(f, psi * (~fresh).reshape(-1, *[1] * (f.dim() - 1)), core.tau_min, core.tau_max,
                                core.beta, core._feature_dims[i], core.cos_center)
             layer["tau"] = tau.reshape(n, -1).mean(1)

@@ -3,7 +3,10 @@
 The module holds parameters only. Membrane potentials (and, with the adaptive leak, the previous
 step's feature) are read from state keys and written to ``("next", key)``, the contract of TorchRL's
 ``LSTMModule``: collectors carry them through ``TensorDictPrimer`` + ``InitTracker``, replay buffers
-store them with the transition, and losses recompute from them. Every spiking model family is a
+store them with the transition, and losses recompute from them. Like the LSTM's ``h`` and ``c``, the
+state is two keys whatever the depth: every layer's membrane flattened side by side in one, every
+layer's feature in the other (each key is read, reset, stored and gathered once per step, not once per
+layer); ``core.layer_views`` gives the per-layer tensors back. Every spiking model family is a
 configuration of this one class (``osfd_torchrl.models.FAMILIES``).
 """
 
@@ -66,8 +69,9 @@ class LIFCore(TensorDictModuleBase):
             output the spikes themselves.
         input_shape: per-sample shape of ``in_key`` (checked on every call).
         in_key / out_key: input and output keys.
-        state_prefix: state keys are ``f"{prefix}_v{l}"`` (membrane) and ``f"{prefix}_psi{l}"``
-            (previous feature, adaptive leak only). Use distinct prefixes for actor and critic.
+        state_prefix: state keys are ``f"{prefix}_v"`` (every layer's membrane, ``[*B, sum_l |F_l|]``)
+            and ``f"{prefix}_psi"`` (every layer's previous feature, adaptive leak only). Use distinct
+            prefixes for actor and critic.
         params: the neuron's constants (threshold, fixed or adaptive leak of paper eq. 15,
             detach_reset), one frozen ``LIFParameters``; read back as ``core.params`` (and read-only
             properties such as ``core.tau``): build a new core to change them.
@@ -166,12 +170,14 @@ class LIFCore(TensorDictModuleBase):
             if type(m) is nn.Sequential:
                 hooked += list(m)
         object.__setattr__(self, "_hooked", tuple(hooked))
-        n = len(self.synapses)
-        self.membrane_keys = [f"{state_prefix}_v{i}" for i in range(n)] if self.carry else []
-        self.feature_keys = [f"{state_prefix}_psi{i}" for i in range(n)] if self.carry and self.adaptive else []
-        self.state_keys = self.membrane_keys + self.feature_keys
-        self._state_shapes = {k: s for k, s in zip(self.membrane_keys, self.layer_shapes)}
-        self._state_shapes.update(zip(self.feature_keys, self.feature_shapes))
+        self.membrane_key = f"{state_prefix}_v" if self.carry else None
+        self.feature_key = f"{state_prefix}_psi" if self.carry and self.adaptive else None
+        self.state_keys = [k for k in (self.membrane_key, self.feature_key) if k is not None]
+        # each state key holds its layers flattened side by side: (sizes, per-layer shapes)
+        self._layout = {"v": ([s.numel() for s in self.layer_shapes], list(self.layer_shapes)),
+                        "psi": ([s.numel() for s in self.feature_shapes], list(self.feature_shapes))}
+        self._state_shapes = {k: torch.Size([sum(self._layout[w][0])])
+                              for k, w in ((self.membrane_key, "v"), (self.feature_key, "psi")) if k is not None}
         self._full_state_shapes: dict[torch.Size, list[torch.Size]] = {}
         self.in_keys = [in_key, *self.state_keys] + ([IS_INIT] if self.state_keys else [])
         self.out_keys = [out_key, *[("next", k) for k in self.state_keys]]
@@ -216,6 +222,25 @@ class LIFCore(TensorDictModuleBase):
     def recurrent_mode(self) -> bool:
         mode = _global_recurrent_mode()
         return self._default_recurrent_mode if mode is None else bool(mode)
+
+    def layer_views(self, state: torch.Tensor, kind: str = "v") -> list[torch.Tensor]:
+        """Per layer, its part of a state key's tensor ``state: [*B, sum_l |F_l|]``: ``[*B, *F_l]`` each
+        (views where the memory allows, copies otherwise). ``kind``: ``"v"`` (``core.membrane_key``, shapes
+        ``core.layer_shapes``) or ``"psi"`` (``core.feature_key``, shapes ``core.feature_shapes``)."""
+        if kind not in self._layout:
+            raise ValueError(f"kind must be 'v' (membranes) or 'psi' (features), got {kind!r}")
+        sizes, shapes = self._layout[kind]
+        if state.shape[-1:] != (sum(sizes),):
+            raise ValueError(f"{type(self).__name__}.layer_views: a {kind!r} state ends in {sum(sizes)} values "
+                             f"(layers of {sizes}), got shape {tuple(state.shape)}")
+        batch = state.shape[:-1]
+        parts = state.split(sizes, -1) if len(sizes) > 1 else (state,)
+        return [p.reshape(*batch, *s) for p, s in zip(parts, shapes)]
+
+    def _pack(self, layers: list[torch.Tensor], nb: int) -> torch.Tensor:
+        """Inverse of ``layer_views``: per-layer ``[*B, *F_l]`` (``nb`` batch dims) to ``[*B, sum_l |F_l|]``."""
+        flat = [t.flatten(nb) for t in layers]
+        return flat[0] if len(flat) == 1 else torch.cat(flat, -1)
 
     def make_tensordict_primer(self) -> TensorDictPrimer:
         """Primer for exactly this core's state keys: zeros at reset, expanded to the env batch."""
@@ -346,9 +371,10 @@ class LIFCore(TensorDictModuleBase):
                              f"{tuple(expected[-1])} (one flag per sample, as InitTracker writes it)")
         if is_init.dtype != torch.bool:
             is_init = is_init.bool()
-        n = len(self.synapses)
-        v = values[:n]
-        psi = values[n:] if self._params.adaptive else [None] * n
+        if self.check_finite:
+            self._check_finite(list(zip(self.state_keys, values)))
+        v = self.layer_views(values[0], "v")
+        psi = self.layer_views(values[1], "psi") if self._params.adaptive else [None] * len(self.synapses)
         return v, psi, is_init
 
     def _check_finite(self, named: list[tuple[NestedKey, torch.Tensor | None]]) -> None:
@@ -367,8 +393,6 @@ class LIFCore(TensorDictModuleBase):
             _set(tensordict, self.out_key, out.reshape(*batch, *out.shape[1:]))
             return tensordict
         v, psi, is_init = self._read_states(tensordict)
-        if self.check_finite:
-            self._check_finite(list(zip(self.state_keys, [*v, *(p for p in psi if p is not None)])))
         if self.recurrent_mode:
             return self._forward_sequence(tensordict, x, v, psi, is_init)
         return self._forward_step(tensordict, x, v, psi, is_init)
@@ -388,13 +412,14 @@ class LIFCore(TensorDictModuleBase):
             init = None if init is None else init.reshape(n)
         # one-batch-dim step: is_init stays [N, 1] (N flags in order), no reshapes
         out, v_next, psi_next = self._decide(x, v, psi, init)
-        psi_next = psi_next if self.feature_keys else []
+        v_next = self._pack(v_next, 1)  # [N, sum_l |F_l|]
+        psi_next = self._pack(psi_next, 1) if self.feature_key else None
         if nb != 1:
             out = out.reshape(*batch, *out.shape[1:])
-            v_next = [t.reshape(*batch, *t.shape[1:]) for t in v_next]
-            psi_next = [t.reshape(*batch, *t.shape[1:]) for t in psi_next]
+            v_next = v_next.reshape(*batch, v_next.shape[-1])  # not -1: a batch may be empty
+            psi_next = None if psi_next is None else psi_next.reshape(*batch, psi_next.shape[-1])
         if detach_next:
-            v_next, psi_next = [t.detach() for t in v_next], [t.detach() for t in psi_next]
+            v_next, psi_next = v_next.detach(), None if psi_next is None else psi_next.detach()
         _set(td, self.out_key, out)
         self._write_next(td, v_next, psi_next)
         return td
@@ -443,20 +468,22 @@ class LIFCore(TensorDictModuleBase):
         n = len(self.synapses)
         # ("next", state) leaves detached: DQNLoss feeds it to the target pass, whose value must stay a
         # constant (semi-gradient); the carry inside the loop above keeps the graph for BPTT.
-        v_next = [over_time([step[i] for step in vs]).detach() for i in range(n)]
-        psi_next = [over_time([step[i] for step in psis]).detach() for i in range(n)] if self.feature_keys else []
+        nb = len(batch)
+        v_next = self._pack([over_time([step[i] for step in vs]) for i in range(n)], nb).detach()
+        psi_next = (self._pack([over_time([step[i] for step in psis]) for i in range(n)], nb).detach()
+                    if self.feature_key else None)
         self._write_next(td, v_next, psi_next)
         return td
 
-    def _write_next(self, td: TensorDictBase, v_next, psi_next) -> None:
+    def _write_next(self, td: TensorDictBase, v_next: torch.Tensor, psi_next: torch.Tensor | None) -> None:
+        """The packed next state (``[*B, sum_l |F_l|]`` each) into ``("next", key)``."""
         nxt = _get(td, "next")
         if nxt is None:
             td.set("next", td.empty())
             nxt = _get(td, "next")
-        for k, val in zip(self.membrane_keys, v_next):
-            _set(nxt, k, val)
-        for k, val in zip(self.feature_keys, psi_next):
-            _set(nxt, k, val)
+        _set(nxt, self.membrane_key, v_next)
+        if self.feature_key:
+            _set(nxt, self.feature_key, psi_next)
 
     def extra_repr(self) -> str:
         return (f"layers={len(self.synapses)}, time_steps={self.time_steps}, carry={self.carry},\n"
