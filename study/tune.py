@@ -257,21 +257,26 @@ def main_effects(trials: list[dict[str, int]], run_aucs: dict[int, list[float]],
     """A sentence: each factor's main effect on the normalised AUC (the mean over the runs of the trials at
     "+" minus the mean over those at "-": the design is balanced, so each level holds every cell and seed
     equally) with its 95% Welch interval over runs; in a fraction, a main effect is aliased with
-    interactions of its generators (named)."""
-    from osfd_torchrl.report.stats import welch_contrast
+    interactions of its generators (named). Then the factors whose effect stays above 0 under Holm's
+    correction over the method's factors (the study's rule for claims): the library's defaults move only there."""
+    from osfd_torchrl.report.stats import holm, welch_contrast
 
-    parts = []
+    parts, effects = [], []
     for f in trials[0]:
         plus = [a for k, lv in enumerate(trials) if lv[f] for a in run_aucs[k]]
         minus = [a for k, lv in enumerate(trials) if not lv[f] for a in run_aucs[k]]
         c = welch_contrast([plus, minus], (1, -1))
+        effects.append((f, c))
         point, low, high = (round(v, 3) + 0.0 for v in (c.point, c.lo, c.hi))  # + 0.0: no "-0.000"
-        parts.append(f"{f} {point:+.3f} [{low:+.3f}, {high:+.3f}]")
+        parts.append(f"{f} {point:+.3f} [{low:+.3f}, {high:+.3f}] (p {c.p:.3f})")
+    held = [f for (f, c), r in zip(effects, holm([c.p for _, c in effects])) if r and c.point > 0]
+    verdict = (f" Above 0 under Holm's correction over the {len(effects)} factors: "
+               + (", ".join(held) if held else "none") + ".")
     alias = (" In this fraction each generated factor's effect is also its generators' interaction ("
              + "; ".join(f"{f} = {' x '.join(g)}" for f, g in generated.items()) + "), and the base factors' "
              "effects carry two-factor interactions of the others: a screening, not a proof.") if generated else ""
     return ("Main effects on the normalised AUC (+ minus -, over the runs at each level, 95% Welch interval): "
-            + ", ".join(parts) + "." + alias)
+            + ", ".join(parts) + "." + alias + verdict)
 
 
 def tuned_config(protocol: dict, method: str, trial: int) -> str:

@@ -21,14 +21,19 @@ PLAN = yaml.safe_load((ROOT / "study" / "third_edition" / "plan.yaml").read_text
 
 
 @pytest.fixture(scope="module")
-def tuned(tmp_path_factory):
-    """A config directory with a tuned config per method (trial 0, the defaults: the real winners come later)."""
-    root = tmp_path_factory.mktemp("conf")
+def tuned():
+    """The package's tuned configs (osfd_torchrl/conf/tuned/, the tuning's winners): searched with the
+    package's configs, so no extra directory is needed."""
+    return ROOT / "osfd_torchrl" / "conf"
+
+
+def test_the_committed_tuned_configs_are_the_committed_tunings_winners():
     protocol = tune.load_protocol()
-    (root / "tuned").mkdir()
-    for method in protocol["methods"]:
-        (root / "tuned" / f"{method}.yaml").write_text(tune.tuned_config(protocol, method, 0))
-    return root
+    _, winners = tune.summarize(protocol, ROOT / "study" / "results" / "tuning" / "runs")
+    assert set(winners) == set(protocol["methods"])  # every method's trials are all done
+    for method, trial in winners.items():
+        committed = (ROOT / "osfd_torchrl" / "conf" / "tuned" / f"{method}.yaml").read_text()
+        assert committed == tune.tuned_config(protocol, method, trial), method
 
 
 def _runs(sweep: str) -> list[tuple[str, ...]]:

@@ -83,10 +83,10 @@ def test_the_winner_is_the_best_mean_normalised_auc_and_becomes_a_config(protoco
     text, winners = tune.summarize(protocol, tmp_path / "runs")
     assert winners == {"osfd": 5}  # the other methods have no runs: no winner yet
     assert "| **5** |" in text and "## ann" in text
-    extra = tmp_path / "conf"  # a config directory of one's own, searched beside the package's
-    (extra / "tuned").mkdir(parents=True)
-    (extra / "tuned" / "osfd.yaml").write_text(tune.tuned_config(protocol, "osfd", 5))
-    cfg = compose_config("+tuned=osfd", search_path=[extra])
+    extra = tmp_path / "conf"  # a config directory of one's own, searched beside the package's (whose
+    (extra / "tuned").mkdir(parents=True)  # tuned/osfd.yaml is the real winner: a name of its own here)
+    (extra / "tuned" / "planted_osfd.yaml").write_text(tune.tuned_config(protocol, "osfd", 5))
+    cfg = compose_config("+tuned=planted_osfd", search_path=[extra])
     expected = dict(s.split("=", 1) for s in tune.trial_settings(protocol, "osfd", tune.design(protocol, "osfd")[5])
                     if "." in s.split("=", 1)[0])
     assert cfg.model.family == "osfd"
@@ -120,6 +120,7 @@ def test_main_effects_name_the_factor_that_moves_the_objective(protocol, tmp_pat
     line = next(s for s in text.splitlines() if s.startswith("Main effects"))
     assert "init +0.400 [" in line and "lr +0.000 [" in line and "psi +0.000 [" in line
     assert "init = lr x target" in line and "screening" in line
+    assert line.endswith("Above 0 under Holm's correction over the 7 factors: init.")  # where a default may move
     assert levels[winners["osfd"]]["init"] == 1
     assert text.count("Main effects") == 1  # only a method whose trials are all done
     winner = next(s for s in text.split("## Winners")[1].splitlines() if s.startswith("| osfd |"))
