@@ -27,7 +27,9 @@ minibatch updates) the floor per frame is
 
 Loop efficiency = the loop's measured frames/s / the floor's frames/s (goal of issue 13: >= 0.7). Ends
 with machine-readable lines such as ``loop efficiency dqn osfd mlp maze: 0.74``,
-``loop efficiency ppo osfd grid maze: 0.71`` and ``ratio default/one-env dqn osfd maze frames/s: 2.10``.
+``loop efficiency ppo osfd grid maze: 0.71``, ``ratio default/one-env dqn osfd maze frames/s: 2.10`` and,
+where both models ran, ``loop ratio osfd/ann dqn grid maze: 0.85 (efficiency 0.62 vs 0.75)`` (frames/s of
+OSFD's loop over the ANN's of the same config, measured in one run; issue 39's goal: >= 1.0).
 
 Usage: python benchmarks/bench_loop.py [--frames 3000] [--envs maze pacman] [--models ann osfd]
        [--backbones mlp grid] [--algos dqn ppo] [--num-envs N]  (default: the config's collector.num_envs)
@@ -248,6 +250,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     lines = []
+    results: dict[tuple[str, str, str, str], dict[str, float]] = {}  # (algo, model, backbone, env) -> r
     if "dqn" in args.algos:
         print("Double-DQN loop, one thread; parts in µs per frame (update: µs per update)")
         print(f"{'config':<28}{'boards':>7}{'env':>8}{'policy':>8}{'update':>9}{'floor/s':>9}{'loop/s':>9}"
@@ -259,7 +262,7 @@ def main() -> None:
                 if args.num_envs is not None:
                     over.append(f"collector.num_envs={args.num_envs}")
                 cfg = cfg_of(*over)
-                r = measure(cfg, args.frames)
+                r = results["dqn", model, backbone, env] = measure(cfg, args.frames)
                 name = f"dqn {model} {backbone} {env}"
                 print(f"{name:<28}{int(cfg.collector.num_envs):>7}{r['env']:>8.0f}{r['policy']:>8.0f}"
                       f"{r['update']:>9.0f}{r['floor_fps']:>9.0f}{r['fps']:>9.0f}{r['efficiency']:>6.2f}")
@@ -277,11 +280,16 @@ def main() -> None:
         for model in args.models:
             for backbone in args.backbones:
                 cfg = cfg_of(f"env={ENVS[env]}", "algo=ppo", f"model={model}", f"model.backbone={backbone}")
-                r = measure_ppo(cfg, args.frames)
+                r = results["ppo", model, backbone, env] = measure_ppo(cfg, args.frames)
                 name = f"ppo {model} {backbone} {env}"
                 print(f"{name:<28}{int(cfg.algo.num_envs):>7}{r['env']:>8.0f}{r['policy']:>8.0f}{r['gae']:>8.0f}"
                       f"{r['update']:>9.0f}{r['floor_fps']:>9.0f}{r['fps']:>9.0f}{r['efficiency']:>6.2f}")
                 lines.append(f"loop efficiency {name}: {r['efficiency']:.2f}")
+    for (algo, model, backbone, env), r in results.items():  # OSFD's loop against the ANN's of the same config
+        ann = results.get((algo, "ann", backbone, env))
+        if model == "osfd" and ann is not None:
+            lines.append(f"loop ratio osfd/ann {algo} {backbone} {env}: {r['fps'] / ann['fps']:.2f} "
+                         f"(efficiency {r['efficiency']:.2f} vs {ann['efficiency']:.2f})")
     print()
     print("\n".join(lines))
 

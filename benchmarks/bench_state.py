@@ -22,7 +22,7 @@ carries ``h`` and ``c``) or 1, each read and written anew at every step and stor
 the OSFD learner stores its state. Lines ``layout probe dqn grid maze <k> keys collect: +X us/frame`` (and
 store, sample) give each layout's cost over the stateless ANN, measured in one run.
 
-Usage: python benchmarks/bench_state.py [--envs maze pacman] [--frames 1500] [--layout-probe]
+Usage: python benchmarks/bench_state.py [--envs maze pacman] [--frames 1500] [--layout-probe] [--rounds 5]
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def layout_sizes(keys: int) -> tuple[int, ...]:
     return (sum(GRID_STATE),)
 
 
-def phases(model: str, env: str, frames: int, probe_keys: int = 0) -> dict[str, float]:
+def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int = 5) -> dict[str, float]:
     cfg = compose_config("logger.progress=false", f"env={ENVS[env]}", "algo=ddqn", f"model={model}",
                          "model.backbone=grid", "check_finite=false")
     torch.manual_seed(0)
@@ -103,9 +103,9 @@ def phases(model: str, env: str, frames: int, probe_keys: int = 0) -> dict[str, 
         seen += data.numel()
         learner._store(data)
     per_batch = data.numel()
-    collect = best_of(lambda: next(batches)) / per_batch
-    store = best_of(lambda: learner._store(data)) / per_batch
-    sample = best_of(lambda: learner._sample())
+    collect = best_of(lambda: next(batches), rounds) / per_batch
+    store = best_of(lambda: learner._store(data), rounds) / per_batch
+    sample = best_of(lambda: learner._sample(), rounds)
     minibatch = learner._sample()
 
     def loss_step():
@@ -113,7 +113,7 @@ def phases(model: str, env: str, frames: int, probe_keys: int = 0) -> dict[str, 
         learner.optim.zero_grad()
         loss.backward()
         learner.optim.step()
-    loss = best_of(loss_step)
+    loss = best_of(loss_step, rounds)
     collector.shutdown()
     probe = build_env(cfg.env, 0, 1)
     item = learner.replay_item_bytes(probe)
@@ -132,13 +132,15 @@ def main() -> None:
                     "net's bytes in 6, 2 and 1 keys (the layout's own cost)")
     ap.add_argument("--frames", type=int, default=1500, help="warm-up frames before timing (at least the "
                                                               "config's init_random_frames + 200)")
+    ap.add_argument("--rounds", type=int, default=5, help="each phase's time: the best of this many (more: "
+                    "steadier on a noisy machine)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     print("Double-DQN, grid net, one thread: µs per frame (collect, store, all) and per update (sample, loss)")
     print(f"{'config':<22}{'collect':>9}{'store':>8}{'sample':>9}{'loss':>9}{'frame':>9}{'item B':>9}{'state B':>9}")
     lines = []
     for env in args.envs:
-        got = {m: phases(m, env, args.frames) for m in ("ann", "osfd")}
+        got = {m: phases(m, env, args.frames, rounds=args.rounds) for m in ("ann", "osfd")}
         for m, r in got.items():
             print(f"{m + ' ' + env:<22}{r['collect']:>9.0f}{r['store']:>8.1f}{r['sample']:>9.0f}{r['loss']:>9.0f}"
                   f"{r['frame']:>9.0f}{r['item_bytes']:>9}{r['state_bytes']:>9}")
@@ -150,7 +152,7 @@ def main() -> None:
                      f"({o['item_bytes']} vs {a['item_bytes']}; state {o['state_bytes']})")
         if args.layout_probe:
             for keys in (6, 2, 1):
-                r = phases("ann", env, args.frames, probe_keys=keys)
+                r = phases("ann", env, args.frames, probe_keys=keys, rounds=args.rounds)
                 print(f"{f'ann+{keys} keys ' + env:<22}{r['collect']:>9.0f}{r['store']:>8.1f}{r['sample']:>9.0f}"
                       f"{r['loss']:>9.0f}{r['frame']:>9.0f}{'':>9}{r['state_bytes']:>9}")
                 for phase, unit in (("collect", "frame"), ("store", "frame"), ("sample", "update")):

@@ -23,7 +23,7 @@ def main(frames: int = 1000, seed: int = 0) -> dict:
     env = make_env("maze:u_shape", radius=1, seed=seed)  # TorchRL env with InitTracker, StepCounter, RewardSum
     spec = env.action_spec  # one-hot over the 4 compass moves
     net = make_model("osfd", env.observation_spec["observation"].shape, spec.shape[-1], hidden_sizes=(128, 128))
-    env.append_transform(net.make_tensordict_primer())  # lif_v, lif_psi (every layer's membranes, features): zeros at reset
+    env.append_transform(net.make_tensordict_primer())  # lif_v, lif_psi (all membranes, features): zeros at reset
     # TorchRL's QValueModule, except at a tie of action values (binary spikes do tie): one action, the first
     qnet = TensorDictSequential(net, FirstMaxQValueModule(spec=spec))  # writes action_value and the greedy action
     explore = EGreedyModule(spec, eps_init=1.0, eps_end=0.1, annealing_num_steps=frames)

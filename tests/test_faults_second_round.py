@@ -410,3 +410,24 @@ def test_a_disk_that_fills_while_checkpointing_is_one_line_and_the_old_checkpoin
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith("error: ") and "could not be written" in last and "is unchanged" in last, last
     assert (run / "checkpoint.pt").read_bytes() == old and not list(run.glob(".*.osfd-tmp"))
+
+
+def test_a_replay_buffer_of_another_state_layout_is_refused_naming_the_keys(tmp_path):
+    # a finished OSFD run with its buffer, then the buffer file rewritten as a version before the packed state
+    # wrote it (one key per layer: lif_v0, lif_v1, lif_psi0, lif_psi1 instead of lif_v, lif_psi)
+    run = tmp_path / "run"
+    train(*BOARDS16, "model=osfd", "checkpoint.replay_buffer=true", f"hydra.run.dir={run}")
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    path = run / state["replay"]["file"]
+    buf = torch.load(path, weights_only=True)
+    for kind in ("v", "psi"):
+        packed = buf["data"].pop(f"lif_{kind}")
+        for i, part in enumerate(packed.split(32, -1)):  # two LIF layers of 32 (model.hidden_sizes=[32,32])
+            buf["data"][f"lif_{kind}{i}"] = part
+    torch.save(buf, path)
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    proc = train(f"resume={run}", "total_frames=900", check=False)
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
+    assert proc.returncode == 2 and len(errors) == 1, proc.stderr[-2000:]
+    assert "does not hold this run's keys" in errors[0] and "lif_v0" in errors[0] and "'lif_v'" in errors[0]
+    assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()} == before  # nothing written or lost

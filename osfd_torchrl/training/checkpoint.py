@@ -189,7 +189,24 @@ def save_replay(run_dir: Path, buffer, frames: int) -> dict:
     return meta
 
 
-def load_replay(run_dir: Path, buffer, meta: dict) -> None:
+def _key_names(keys) -> set[str]:
+    return {".".join(k) if isinstance(k, tuple) else str(k) for k in keys}
+
+
+def check_replay_keys(stored, replay_keys, state_keys, path: Path) -> None:
+    """A buffer file holds the keys this learner stores: a key it does not store, or a state key it lacks (a
+    buffer of another state layout, e.g. the per-layer ``lif_v0``.. keys of versions before the packed
+    ``lif_v``), would otherwise fail deep inside the storage's next write."""
+    stored, wanted, state = _key_names(stored), _key_names(replay_keys), _key_names(state_keys)
+    unknown, missing = sorted(stored - wanted - {"index"}), sorted(state - stored)  # index: the buffer's own
+    if unknown or missing:
+        raise ConfigError(f"resume: the replay buffer {path.name} does not hold this run's keys (stored but not "
+                          f"read: {unknown or 'none'}; state keys missing: {missing or 'none'}; this version stores "
+                          f"{sorted(wanted)}): it was written by a version with another state layout; resume the run "
+                          "with the version that wrote it (the run directory is left as it was)")
+
+
+def load_replay(run_dir: Path, buffer, meta: dict, replay_keys=None, state_keys=()) -> None:
     name = str(meta.get("file", ""))
     if Path(name).name != name or not name.startswith(REPLAY_PREFIX):
         raise ConfigError(f"resume: {CHECKPOINT} names the replay buffer file {name!r}, not one this run writes")
@@ -207,6 +224,8 @@ def load_replay(run_dir: Path, buffer, meta: dict) -> None:
                           f"expects {meta['items']} (frames {meta['frames']}, cursor {meta['cursor']}, written "
                           f"{meta['write_count']})")
     n = meta["items"]
+    if n and replay_keys is not None:
+        check_replay_keys(TensorDict(data, batch_size=[n]).keys(True, True), replay_keys, state_keys, path)
     if n > buffer.storage.max_size:
         raise ConfigError(f"resume: the replay buffer {path.name} holds {n} items, more than algo.buffer_size="
                           f"{buffer.storage.max_size}")
@@ -267,5 +286,6 @@ def load_checkpoint(run_dir: Path, learner, replay: bool, cfg=None) -> dict:
         if state.get("replay") is None:
             raise ConfigError(f"resume: {path} holds no replay buffer (checkpoint.replay_buffer was off when it "
                               "was written)")
-        load_replay(run_dir, buffer, state["replay"])
+        load_replay(run_dir, buffer, state["replay"], getattr(learner, "replay_keys", None),
+                    getattr(learner, "state_keys", ()))
     return dict(state["counters"])
