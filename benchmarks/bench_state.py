@@ -22,7 +22,11 @@ carries ``h`` and ``c``) or 1, each read and written anew at every step and stor
 the OSFD learner stores its state. Lines ``layout probe dqn grid maze <k> keys collect: +X us/frame`` (and
 store, sample) give each layout's cost over the stateless ANN, measured in one run.
 
+``--loss-backends`` times OSFD's loss step with the fused kernel and the reference path in alternation, in
+one process (``loss backends osfd dqn grid maze fused/reference: best .. / .. us, median .. / .. us``).
+
 Usage: python benchmarks/bench_state.py [--envs maze pacman] [--frames 1500] [--layout-probe] [--rounds 5]
+       [--loss-backends]
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import TensorDictPrimer
 
+from osfd_torchrl.spiking.backend import set_fused
 from osfd_torchrl.training.builders import build_env
 from osfd_torchrl.training.collectors import make_collector
 from osfd_torchrl.training.config import compose_config
@@ -85,7 +90,25 @@ def layout_sizes(keys: int) -> tuple[int, ...]:
     return (sum(GRID_STATE),)
 
 
-def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int = 5) -> dict[str, float]:
+def paired_backends(loss_step, rounds: int) -> dict[str, list[float]]:
+    """The loss step timed with the fused kernel and with the reference path in alternation (fused,
+    reference, fused, ...: the machine's drift hits both alike); seconds per call, sorted, per backend."""
+    times: dict[str, list[float]] = {"fused": [], "reference": []}
+    previous = set_fused(True)
+    try:
+        for _ in range(rounds):
+            for name in times:
+                set_fused(name == "fused")
+                t0 = time.perf_counter()
+                loss_step()
+                times[name].append(time.perf_counter() - t0)
+    finally:
+        set_fused(previous)
+    return {k: sorted(v) for k, v in times.items()}
+
+
+def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int = 5,
+           backends: bool = False) -> dict[str, float]:
     cfg = compose_config("logger.progress=false", f"env={ENVS[env]}", "algo=ddqn", f"model={model}",
                          "model.backbone=grid", "check_finite=false")
     torch.manual_seed(0)
@@ -114,6 +137,7 @@ def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int =
         loss.backward()
         learner.optim.step()
     loss = best_of(loss_step, rounds)
+    paired = paired_backends(loss_step, rounds) if backends else None
     collector.shutdown()
     probe = build_env(cfg.env, 0, 1)
     item = learner.replay_item_bytes(probe)
@@ -122,7 +146,8 @@ def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int =
     probe.close()
     every = float(cfg.algo.train_every)
     return {"collect": collect * 1e6, "store": store * 1e6, "sample": sample * 1e6, "loss": loss * 1e6,
-            "frame": (collect + store + (sample + loss) / every) * 1e6, "item_bytes": item, "state_bytes": state}
+            "frame": (collect + store + (sample + loss) / every) * 1e6, "item_bytes": item, "state_bytes": state,
+            "paired": paired}
 
 
 def main() -> None:
@@ -134,13 +159,16 @@ def main() -> None:
                                                               "config's init_random_frames + 200)")
     ap.add_argument("--rounds", type=int, default=5, help="each phase's time: the best of this many (more: "
                     "steadier on a noisy machine)")
+    ap.add_argument("--loss-backends", action="store_true", help="also OSFD's loss step with the fused kernel "
+                    "and the reference path in alternation, in one process (paired)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     print("Double-DQN, grid net, one thread: µs per frame (collect, store, all) and per update (sample, loss)")
     print(f"{'config':<22}{'collect':>9}{'store':>8}{'sample':>9}{'loss':>9}{'frame':>9}{'item B':>9}{'state B':>9}")
     lines = []
     for env in args.envs:
-        got = {m: phases(m, env, args.frames, rounds=args.rounds) for m in ("ann", "osfd")}
+        got = {m: phases(m, env, args.frames, rounds=args.rounds, backends=args.loss_backends and m == "osfd")
+               for m in ("ann", "osfd")}
         for m, r in got.items():
             print(f"{m + ' ' + env:<22}{r['collect']:>9.0f}{r['store']:>8.1f}{r['sample']:>9.0f}{r['loss']:>9.0f}"
                   f"{r['frame']:>9.0f}{r['item_bytes']:>9}{r['state_bytes']:>9}")
@@ -150,6 +178,11 @@ def main() -> None:
             lines.append(f"phase osfd-ann dqn grid {env} {phase}: {o[phase] - a[phase]:+.0f} us/{unit}")
         lines.append(f"replay bytes osfd/ann dqn grid {env}: {o['item_bytes'] / a['item_bytes']:.1f}x "
                      f"({o['item_bytes']} vs {a['item_bytes']}; state {o['state_bytes']})")
+        if o["paired"]:
+            f, r = o["paired"]["fused"], o["paired"]["reference"]
+            lines.append(f"loss backends osfd dqn grid {env} fused/reference: best {f[0] * 1e6:.0f} / "
+                         f"{r[0] * 1e6:.0f} us, median {f[len(f) // 2] * 1e6:.0f} / {r[len(r) // 2] * 1e6:.0f} us "
+                         f"({f[len(f) // 2] / r[len(r) // 2]:.2f}x)")
         if args.layout_probe:
             for keys in (6, 2, 1):
                 r = phases("ann", env, args.frames, probe_keys=keys, rounds=args.rounds)
