@@ -61,7 +61,13 @@
 # ~1.4x slower than this one's AVX-512 EPYC with two runs at a time) the sweeps below cost, in that
 # edition's run-seconds: maze_dqn ~45,000, pacman_dqn ~19,000, tau ~15,000, ppo ~16,000, smallgrid_full
 # ~13,000, pacman_noise ~15,000, radius ~103,000 (DRQN at r=4 alone ~72,000): ~226,000 in all, ~28 h of
-# that machine at two runs at a time; a tuned batch of 128 or BPTT slices of 16 make a run dearer. The sweeps run in the order listed; if the whole plan does not fit,
+# that machine at two runs at a time; a tuned batch of 128 or BPTT slices of 16 make a run dearer.
+# Re-estimated from the tuned configs' own development runs (study/results/tuning/runs, 2026-12-24, two
+# runs at a time, mean of its two machines; per 50k-frame DQN run ann ~75 s, drqn ~355 s, snn ~160 s,
+# osfd ~45 s; per PPO run ppo_ann ~140 s, ppo_osfd ~245 s): maze_dqn ~25,400 run-seconds, pacman_dqn
+# ~12,700, tau ~5,200, ppo ~11,500, smallgrid_full ~6,400, pacman_noise ~12,700 (~74,000 in all, ~10 h at
+# two runs at a time); radius is not measured at tuned configs (r=2 and 4; the second edition's DRQN at r=4
+# alone took ~72,000): likely as much again. The sweeps run in the order listed; if the whole plan does not fit,
 # cells are cut from the end of the list, whole sweeps at a time, never seeds: radius first, then
 # pacman_noise, then smallgrid_full. A cut is stated in the report with the cells it removed.
 edition: 3
