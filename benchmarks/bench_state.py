@@ -18,8 +18,9 @@ the output: the numbers to cut, measured in one run.
 ``--layout-probe`` measures what the state's *layout* costs, apart from the neuron: the ANN's loop again
 with a carried dummy state of the OSFD grid net's bytes (1,056 membrane + 1,056 feature floats per board),
 held in 6 keys (the per-layer ``lif_v0..2``, ``lif_psi0..2`` of versions before the packed state), 2
-(all membranes, all features, as the core holds them now and TorchRL's LSTM carries ``h`` and ``c``) or 1, each read and written anew at every step and stored with the transition as
-the OSFD learner stores its state. Lines ``layout probe dqn grid maze <k> keys collect: +X us/frame`` (and
+(all membranes, all features, as the core holds them now and TorchRL's LSTM carries ``h`` and ``c``) or
+1, each read and written anew at every step and stored with the transition as the OSFD learner stores its
+state. Lines ``layout probe dqn grid maze <k> keys collect: +X us/frame`` (and
 store, sample) give each layout's cost over the stateless ANN, measured in one run.
 
 ``--loss-backends`` times OSFD's loss step with the fused kernel and the reference path in alternation, in
