@@ -23,11 +23,14 @@ held in 6 keys (the per-layer ``lif_v0..2``, ``lif_psi0..2`` of versions before 
 state. Lines ``layout probe dqn grid maze <k> keys collect: +X us/frame`` (and
 store, sample) give each layout's cost over the stateless ANN, measured in one run.
 
-``--loss-backends`` times OSFD's loss step with the fused kernel and the reference path in alternation, in
-one process (``loss backends osfd dqn grid maze fused/reference: best .. / .. us, median .. / .. us``).
+``--paired-loss`` times the ANN's and OSFD's loss steps in alternation in one process (``paired loss step
+osfd/ann dqn grid maze: median .. / .. us (X), best .. / .. us``); the phases above time each model alone, one
+after the other, so the machine's drift between them enters their difference. ``--loss-backends`` times
+OSFD's loss step with the fused kernel and the reference path in alternation, in one process (``loss
+backends osfd dqn grid maze fused/reference: best .. / .. us, median .. / .. us``).
 
 Usage: python benchmarks/bench_state.py [--envs maze pacman] [--frames 1500] [--layout-probe] [--rounds 5]
-       [--loss-backends]
+       [--paired-loss] [--loss-backends]
 """
 
 from __future__ import annotations
@@ -108,8 +111,9 @@ def paired_backends(loss_step, rounds: int) -> dict[str, list[float]]:
     return {k: sorted(v) for k, v in times.items()}
 
 
-def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int = 5,
-           backends: bool = False) -> dict[str, float]:
+def warmed_up(model: str, env: str, frames: int, probe_keys: int = 0):
+    """The learner and collector ``osfd_torchrl.train`` builds, after a warm-up that fills the buffer:
+    (cfg, learner, the collector, its batch iterator, the last batch)."""
     cfg = compose_config("logger.progress=false", f"env={ENVS[env]}", "algo=ddqn", f"model={model}",
                          "model.backbone=grid", "check_finite=false")
     torch.manual_seed(0)
@@ -126,10 +130,11 @@ def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int =
         data = next(batches)
         seen += data.numel()
         learner._store(data)
-    per_batch = data.numel()
-    collect = best_of(lambda: next(batches), rounds) / per_batch
-    store = best_of(lambda: learner._store(data), rounds) / per_batch
-    sample = best_of(lambda: learner._sample(), rounds)
+    return cfg, learner, collector, batches, data
+
+
+def loss_step_of(learner):
+    """One loss step on one drawn minibatch: the loss's forward, backward and the optimizer step."""
     minibatch = learner._sample()
 
     def loss_step():
@@ -137,6 +142,34 @@ def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int =
         learner.optim.zero_grad()
         loss.backward()
         learner.optim.step()
+    return loss_step
+
+
+def paired_models(env: str, frames: int, rounds: int) -> dict[str, list[float]]:
+    """The ANN's and OSFD's loss steps (``loss_step_of``) in one process, in alternation (ann, osfd, ann,
+    ...: the machine's drift hits both alike); seconds per call, sorted, per model."""
+    steps = {}
+    for model in ("ann", "osfd"):
+        _, learner, collector, _, _ = warmed_up(model, env, frames)
+        collector.shutdown()
+        steps[model] = loss_step_of(learner)
+    times: dict[str, list[float]] = {m: [] for m in steps}
+    for _ in range(rounds):
+        for m, step in steps.items():
+            t0 = time.perf_counter()
+            step()
+            times[m].append(time.perf_counter() - t0)
+    return {k: sorted(v) for k, v in times.items()}
+
+
+def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int = 5,
+           backends: bool = False) -> dict[str, float]:
+    cfg, learner, collector, batches, data = warmed_up(model, env, frames, probe_keys)
+    per_batch = data.numel()
+    collect = best_of(lambda: next(batches), rounds) / per_batch
+    store = best_of(lambda: learner._store(data), rounds) / per_batch
+    sample = best_of(lambda: learner._sample(), rounds)
+    loss_step = loss_step_of(learner)
     loss = best_of(loss_step, rounds)
     paired = paired_backends(loss_step, rounds) if backends else None
     collector.shutdown()
@@ -160,6 +193,8 @@ def main() -> None:
                                                               "config's init_random_frames + 200)")
     ap.add_argument("--rounds", type=int, default=5, help="each phase's time: the best of this many (more: "
                     "steadier on a noisy machine)")
+    ap.add_argument("--paired-loss", action="store_true", help="also the ANN's and OSFD's loss steps in "
+                    "alternation, in one process (paired: steadier than the phases' best-of on a noisy machine)")
     ap.add_argument("--loss-backends", action="store_true", help="also OSFD's loss step with the fused kernel "
                     "and the reference path in alternation, in one process (paired)")
     args = ap.parse_args()
@@ -179,6 +214,12 @@ def main() -> None:
             lines.append(f"phase osfd-ann dqn grid {env} {phase}: {o[phase] - a[phase]:+.0f} us/{unit}")
         lines.append(f"replay bytes osfd/ann dqn grid {env}: {o['item_bytes'] / a['item_bytes']:.1f}x "
                      f"({o['item_bytes']} vs {a['item_bytes']}; state {o['state_bytes']})")
+        if args.paired_loss:
+            t = paired_models(env, args.frames, args.rounds)
+            a_, o_ = t["ann"], t["osfd"]
+            lines.append(f"paired loss step osfd/ann dqn grid {env}: median {o_[len(o_) // 2] * 1e6:.0f} / "
+                         f"{a_[len(a_) // 2] * 1e6:.0f} us ({o_[len(o_) // 2] / a_[len(a_) // 2]:.2f}x), best "
+                         f"{o_[0] * 1e6:.0f} / {a_[0] * 1e6:.0f} us")
         if o["paired"]:
             f, r = o["paired"]["fused"], o["paired"]["reference"]
             lines.append(f"loss backends osfd dqn grid {env} fused/reference: best {f[0] * 1e6:.0f} / "
