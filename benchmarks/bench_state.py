@@ -94,21 +94,35 @@ def layout_sizes(keys: int) -> tuple[int, ...]:
     return (sum(GRID_STATE),)
 
 
+def alternated(calls: dict, rounds: int) -> dict[str, list[float]]:
+    """Each call of ``calls`` (name -> function) timed in alternation, ``rounds`` times (a, b, a, b, ...: the
+    machine's drift hits all alike); seconds per call, sorted, per name."""
+    times: dict[str, list[float]] = {name: [] for name in calls}
+    for _ in range(rounds):
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            call()
+            times[name].append(time.perf_counter() - t0)
+    return {k: sorted(v) for k, v in times.items()}
+
+
 def paired_backends(loss_step, rounds: int) -> dict[str, list[float]]:
-    """The loss step timed with the fused kernel and with the reference path in alternation (fused,
-    reference, fused, ...: the machine's drift hits both alike); seconds per call, sorted, per backend."""
-    times: dict[str, list[float]] = {"fused": [], "reference": []}
+    """The loss step with the fused kernel and with the reference path, in alternation (``alternated``)."""
+    def on(fused: bool):
+        def call():
+            set_fused(fused)
+            loss_step()
+        return call
     previous = set_fused(True)
     try:
-        for _ in range(rounds):
-            for name in times:
-                set_fused(name == "fused")
-                t0 = time.perf_counter()
-                loss_step()
-                times[name].append(time.perf_counter() - t0)
+        return alternated({"fused": on(True), "reference": on(False)}, rounds)
     finally:
         set_fused(previous)
-    return {k: sorted(v) for k, v in times.items()}
+
+
+def mid(sorted_times: list[float]) -> float:
+    """The median (upper, for an even count) of sorted timings, as the printed lines give it."""
+    return sorted_times[len(sorted_times) // 2]
 
 
 def warmed_up(model: str, env: str, frames: int, probe_keys: int = 0):
@@ -146,20 +160,13 @@ def loss_step_of(learner):
 
 
 def paired_models(env: str, frames: int, rounds: int) -> dict[str, list[float]]:
-    """The ANN's and OSFD's loss steps (``loss_step_of``) in one process, in alternation (ann, osfd, ann,
-    ...: the machine's drift hits both alike); seconds per call, sorted, per model."""
+    """The ANN's and OSFD's loss steps (``loss_step_of``) in one process, in alternation (``alternated``)."""
     steps = {}
     for model in ("ann", "osfd"):
         _, learner, collector, _, _ = warmed_up(model, env, frames)
         collector.shutdown()
         steps[model] = loss_step_of(learner)
-    times: dict[str, list[float]] = {m: [] for m in steps}
-    for _ in range(rounds):
-        for m, step in steps.items():
-            t0 = time.perf_counter()
-            step()
-            times[m].append(time.perf_counter() - t0)
-    return {k: sorted(v) for k, v in times.items()}
+    return alternated(steps, rounds)
 
 
 def phases(model: str, env: str, frames: int, probe_keys: int = 0, rounds: int = 5,
@@ -217,14 +224,14 @@ def main() -> None:
         if args.paired_loss:
             t = paired_models(env, args.frames, args.rounds)
             a_, o_ = t["ann"], t["osfd"]
-            lines.append(f"paired loss step osfd/ann dqn grid {env}: median {o_[len(o_) // 2] * 1e6:.0f} / "
-                         f"{a_[len(a_) // 2] * 1e6:.0f} us ({o_[len(o_) // 2] / a_[len(a_) // 2]:.2f}x), best "
+            lines.append(f"paired loss step osfd/ann dqn grid {env}: median {mid(o_) * 1e6:.0f} / "
+                         f"{mid(a_) * 1e6:.0f} us ({mid(o_) / mid(a_):.2f}x), best "
                          f"{o_[0] * 1e6:.0f} / {a_[0] * 1e6:.0f} us")
         if o["paired"]:
             f, r = o["paired"]["fused"], o["paired"]["reference"]
             lines.append(f"loss backends osfd dqn grid {env} fused/reference: best {f[0] * 1e6:.0f} / "
-                         f"{r[0] * 1e6:.0f} us, median {f[len(f) // 2] * 1e6:.0f} / {r[len(r) // 2] * 1e6:.0f} us "
-                         f"({f[len(f) // 2] / r[len(r) // 2]:.2f}x)")
+                         f"{r[0] * 1e6:.0f} us, median {mid(f) * 1e6:.0f} / {mid(r) * 1e6:.0f} us "
+                         f"({mid(f) / mid(r):.2f}x)")
         if args.layout_probe:
             for keys in (6, 2, 1):
                 r = phases("ann", env, args.frames, probe_keys=keys, rounds=args.rounds)

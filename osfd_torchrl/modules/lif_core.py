@@ -229,10 +229,15 @@ class LIFCore(TensorDictModuleBase):
         ``core.layer_shapes``) or ``"psi"`` (``core.feature_key``, shapes ``core.feature_shapes``)."""
         if kind not in self._layout:
             raise ValueError(f"kind must be 'v' (membranes) or 'psi' (features), got {kind!r}")
-        sizes, shapes = self._layout[kind]
+        sizes = self._layout[kind][0]
         if state.shape[-1:] != (sum(sizes),):
             raise ValueError(f"{type(self).__name__}.layer_views: a {kind!r} state ends in {sum(sizes)} values "
                              f"(layers of {sizes}), got shape {tuple(state.shape)}")
+        return self._views(state, kind)
+
+    def _views(self, state: torch.Tensor, kind: str) -> list[torch.Tensor]:
+        """``layer_views`` without its checks, for a state ``_read_states`` has already checked."""
+        sizes, shapes = self._layout[kind]
         batch = state.shape[:-1]
         parts = state.split(sizes, -1) if len(sizes) > 1 else (state,)
         return [p.reshape(*batch, *s) for p, s in zip(parts, shapes)]
@@ -373,8 +378,8 @@ class LIFCore(TensorDictModuleBase):
             is_init = is_init.bool()
         if self.check_finite:
             self._check_finite(list(zip(self.state_keys, values)))
-        v = self.layer_views(values[0], "v")
-        psi = self.layer_views(values[1], "psi") if self._params.adaptive else [None] * len(self.synapses)
+        v = self._views(values[0], "v")  # shapes checked above
+        psi = self._views(values[1], "psi") if self._params.adaptive else [None] * len(self.synapses)
         return v, psi, is_init
 
     def _check_finite(self, named: list[tuple[NestedKey, torch.Tensor | None]]) -> None:

@@ -224,13 +224,14 @@ def load_replay(run_dir: Path, buffer, meta: dict, replay_keys=None, state_keys=
                           f"expects {meta['items']} (frames {meta['frames']}, cursor {meta['cursor']}, written "
                           f"{meta['write_count']})")
     n = meta["items"]
-    if n and replay_keys is not None:
-        check_replay_keys(TensorDict(data, batch_size=[n]).keys(True, True), replay_keys, state_keys, path)
+    items = TensorDict(data, batch_size=[n]) if n else None
+    if items is not None and replay_keys is not None:
+        check_replay_keys(items.keys(True, True), replay_keys, state_keys, path)
     if n > buffer.storage.max_size:
         raise ConfigError(f"resume: the replay buffer {path.name} holds {n} items, more than algo.buffer_size="
                           f"{buffer.storage.max_size}")
-    if n:
-        buffer.extend(TensorDict(data, batch_size=[n]))  # items back at indices 0..n-1, as they were stored
+    if items is not None:
+        buffer.extend(items)  # items back at indices 0..n-1, as they were stored
     buffer.writer.load_state_dict({"_cursor": meta["cursor"], "_write_count": meta["write_count"]})
     if len(buffer) != n:
         raise ConfigError(f"resume: the replay buffer {path.name} loaded {len(buffer)} items, {CHECKPOINT} "
