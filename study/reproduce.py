@@ -324,10 +324,11 @@ def train_command(run: PlannedRun, work: Path, launcher: str | None) -> list[str
                    f"hydra.sweep.subdir={_quoted(Path(work.name))}", *body]
 
 
-def run_all(todo: list[PlannedRun], args: argparse.Namespace) -> list[PlannedRun]:
-    """Run ``todo``, ``args.jobs`` at a time, until done or ``args.max_hours`` has passed; returns what
-    was not started. A failed run is named and left in its work dir; the others go on."""
-    work_root, runs_dir = Path(args.work), Path(args.runs)
+def run_all(todo: list[PlannedRun], args: argparse.Namespace, runs_dir: Path) -> list[PlannedRun]:
+    """Run ``todo``, ``args.jobs`` at a time, until done or ``args.max_hours`` has passed, publishing each
+    finished run under ``runs_dir``; returns what was not started. A failed run is named and left in its
+    work dir; the others go on."""
+    work_root = Path(args.work)
     deadline = time.time() + args.max_hours * 3600 if args.max_hours else None
     queue, active, failed = list(todo), [], []
     start = time.time()
@@ -531,7 +532,7 @@ def main(argv: list[str] | None = None) -> None:
             check_tuned(where)
         todo = [r for r in where if not is_done(r, runs_dir, code=code)]
         print(f"[reproduce] {len(where) - len(todo)} of {len(where)} runs done; {len(todo)} to run", flush=True)
-        left = run_all(todo, args)
+        left = run_all(todo, args, runs_dir)
         if left:
             print(f"[reproduce] --max-hours {args.max_hours} reached: {len(left)} runs left for the next part",
                   flush=True)

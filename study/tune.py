@@ -329,7 +329,7 @@ def main(argv: list[str] | None = None) -> None:
         where = reproduce.select(planned, args.where)
         todo = [r for r in where if not reproduce.is_done(r, runs_dir)]
         print(f"[tune] {len(where) - len(todo)} of {len(where)} runs done; {len(todo)} to run", flush=True)
-        left = reproduce.run_all(todo, args)
+        left = reproduce.run_all(todo, args, runs_dir)
         if left:
             print(f"[tune] --max-hours {args.max_hours} reached: {len(left)} runs left for the next part", flush=True)
     text, winners = summarize(protocol, runs_dir)

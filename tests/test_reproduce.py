@@ -273,3 +273,13 @@ def test_a_hydra_launcher_runs_each_missing_run_as_a_one_job_multirun(tmp_path):
     (run,) = reproduce.plan(["smoke"], seeds=1)
     assert sorted(p.name for p in (tmp_path / "runs" / "smoke" / run.name).iterdir()) == sorted(reproduce.KEEP)
     assert (tmp_path / "work" / "smoke" / run.name / "checkpoint.pt").exists()  # the job trained in its work dir
+
+
+def test_a_study_without_runs_or_out_publishes_into_its_editions_folders(tmp_path, monkeypatch):
+    """The edition's own folders are the defaults (``python study/reproduce.py --edition 3`` names neither)."""
+    own = reproduce.Edition(("smoke",), tmp_path / "edition" / "runs", tmp_path / "edition", None, one_code=False)
+    monkeypatch.setattr(reproduce, "edition", lambda number: own)
+    reproduce.main(["--only", "smoke", "--seeds", "1", "--work", str(tmp_path / "work"), "--random-episodes", "2"])
+    (run,) = reproduce.plan(["smoke"], seeds=1)
+    assert sorted(p.name for p in (own.runs / "smoke" / run.name).iterdir()) == sorted(reproduce.KEEP)
+    assert (own.out / "progress.md").exists()
