@@ -749,7 +749,7 @@ def editions_section(runs: list[Run], baselines: list[RandomBaseline], previous:
         return f"{sum(v in RESOLVED for v in judged)} of {len(judged)}"
 
     header = ["env", "paper's claim", f"{name} (seeds a side)", "this edition, greedy (seeds a side)",
-              *([f"this edition, {label}"] if label else []), "greedy verdict"]
+              *([f"this edition, {label}"] if label else []), "greedy verdict: same or changed"]
     eps_line = f"; {label}: {resolved(eps)}" if label else ""
     return [f"## The {name} beside this one", "",
             f"Each paper ordering's verdict in the {name} (its runs, its seeds, its random baselines: as its own "

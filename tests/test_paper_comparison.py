@@ -312,6 +312,7 @@ def test_the_previous_editions_verdicts_stand_beside_this_ones_ordering_by_order
         _with_epsilon(make_run(new, f"ann{seed}", family="ann", seed=seed, ret=0.5 + 0.01 * seed), 0.8)
     text = write_comparison(new, tmp_path / "out", previous=old).read_text()
     section = text.split("## The second edition beside this one")[1].split("\n## ")[0]
+    assert "| this edition, epsilon 0.05 | greedy verdict: same or changed |" in section
     row = row_of(section, "dqn-osfd > dqn-ann")
     assert row == ("| maze-u_shape r=1 | dqn-osfd > dqn-ann | contradicted (5/5) | supported (10/10) | tied | "
                    "changed |")
