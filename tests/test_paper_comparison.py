@@ -120,6 +120,31 @@ def test_a_sensitivity_run_is_labelled_kept_out_of_the_claims_and_compared_with_
     assert "0.110 ± 0.008" in adaptive and "0.960" not in adaptive  # the ablation's adaptive column: default only
 
 
+def _at_tuned(run_dir, **model):
+    """A run made with ``+tuned=osfd`` (its run.json command) and the leak ``model`` in its config."""
+    cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
+    cfg["model"].update(model)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg))
+    command = "python -m osfd_torchrl.train +reproduce=ed3_maze_dqn env=u_shape +tuned=osfd seed=0"
+    (run_dir / "run.json").write_text(json.dumps({"command": command}))
+    return run_dir
+
+
+def test_a_run_at_the_tuned_config_is_the_method_itself_and_only_a_change_from_it_is_labelled(tmp_path):
+    tuned = yaml.safe_load((CONFIG_DIR / "tuned" / "osfd.yaml").read_text())["model"]
+    leak = {k: tuned[k] for k in ("tau_max", "beta", "cos_center", "psi")}
+    assert leak["tau_max"] != 0.9 and leak["beta"] != 5.0  # the tuned leak is not the default one
+    for seed in range(3):
+        _at_tuned(make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.95 + 0.01 * seed), **leak)
+        _at_tuned(make_run(tmp_path, f"wide{seed}", family="osfd", seed=seed, ret=0.5), **{**leak, "tau_max": 0.9})
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.50 - 0.01 * seed)
+    runs = find_runs(tmp_path)
+    assert sorted({(r.method, r.is_sensitivity) for r in runs if r.config["model"]["family"] == "osfd"}) == [
+        ("dqn-osfd", False), ("dqn-osfd (tau_max=0.9)", True)]
+    main = comparison_markdown(runs).split("## Sensitivity")[0]
+    assert row_of(main, "dqn-osfd > dqn-ann", "[").endswith("| supported |")  # the tuned runs, judged
+
+
 def test_without_sensitivity_runs_there_is_no_sensitivity_section(tmp_path):
     for seed in range(2):
         make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5)

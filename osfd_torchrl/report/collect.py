@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import json
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +20,22 @@ _LEAK_DEFAULTS = {k: getattr(LIFParameters, k) for k in ("tau_min", "tau_max", "
 # keys added with the adaptive-leak issue: labelled where a run's config has them and they differ from
 # the default; a run written before them (editions 1-2: psi=current_bias) keeps its label
 _LEAK_CHOICES = {k: getattr(LIFParameters, k) for k in ("psi", "cos_center")}
+# a run made at a method's tuned config (``+tuned=<name>``) has that config's leak as its own: labelled only
+# where it differs from it (the third edition's OSFD is the tuned one, not a sensitivity variant)
+TUNED_DIR = Path(__file__).resolve().parents[1] / "conf" / "tuned"
+_TUNED_ARG = re.compile(r"(?:^|\s)\+tuned=([A-Za-z0-9_.-]+)")
+
+
+@functools.cache
+def _leak_reference(tuned: str | None) -> dict:
+    """The leak a run's label is read against: the defaults, or the tuned config's where the run names one
+    that exists (``conf/tuned/<tuned>.yaml``)."""
+    ref = {**_LEAK_DEFAULTS, **_LEAK_CHOICES}
+    path = TUNED_DIR / f"{tuned}.yaml"
+    if tuned and path.is_file():
+        model = (yaml.safe_load(path.read_text()) or {}).get("model") or {}
+        ref.update({k: model[k] for k in ref if k in model})
+    return ref
 
 
 class ReportError(ValueError):
@@ -48,16 +66,23 @@ class Run:
         return (self.info or {}).get("training_code")
 
     @property
+    def tuned(self) -> str | None:
+        """The tuned config the run was made at (``+tuned=<name>`` in ``run.json``'s command), or None."""
+        found = _TUNED_ARG.search(str((self.info or {}).get("command", "")))
+        return found.group(1) if found else None
+
+    @property
     def method(self) -> str:
         algo, model = self.config["algo"], self.config["model"]
         label = f"{algo['name']}-{model['family']}"
         if model["family"] == "osfd_fixed":
             label += f" (tau={model.get('tau')})"
-        elif model["family"] == "osfd":  # a leak other than the default is another method (sensitivity)
+        elif model["family"] == "osfd":  # a leak other than its config's is another method (sensitivity)
+            ref = _leak_reference(self.tuned)
             changed = [f"{k}={float(model[k]):g}" for k in _LEAK_DEFAULTS
-                       if model.get(k) is not None and float(model[k]) != _LEAK_DEFAULTS[k]]
+                       if model.get(k) is not None and float(model[k]) != float(ref[k])]
             changed += [f"{k}={model[k]:g}" if isinstance(model[k], float) else f"{k}={model[k]}"
-                        for k in _LEAK_CHOICES if model.get(k) is not None and model[k] != _LEAK_CHOICES[k]]
+                        for k in _LEAK_CHOICES if model.get(k) is not None and model[k] != ref[k]]
             if model.get("tau_per_channel"):
                 changed.append("tau_per_channel")
             if changed:
@@ -68,8 +93,9 @@ class Run:
 
     @property
     def is_sensitivity(self) -> bool:
-        """An OSFD run with a leak other than the default (``method`` names it): not the paper's method as
-        configured, so the report keeps it out of every paper table and claim and shows it on its own."""
+        """An OSFD run with a leak other than the default, or than its tuned config's (``method`` names it):
+        not the method as configured, so the report keeps it out of every paper table and claim and shows it
+        on its own."""
         return self.config["model"]["family"] == "osfd" and self.method != f"{self.config['algo']['name']}-osfd"
 
     @property
