@@ -12,6 +12,7 @@ from pathlib import Path
 import yaml
 
 from ..spiking.lif import LIFParameters
+from ..training.config import CONFIG_DIR
 from ..training.metrics import read_table
 
 # the adaptive leak's defaults (LIFParameters, = conf/model/osfd.yaml: tested): an osfd run with other
@@ -22,7 +23,6 @@ _LEAK_DEFAULTS = {k: getattr(LIFParameters, k) for k in ("tau_min", "tau_max", "
 _LEAK_CHOICES = {k: getattr(LIFParameters, k) for k in ("psi", "cos_center")}
 # a run made at a method's tuned config (``+tuned=<name>``) has that config's leak as its own: labelled only
 # where it differs from it (the third edition's OSFD is the tuned one, not a sensitivity variant)
-TUNED_DIR = Path(__file__).resolve().parents[1] / "conf" / "tuned"
 _TUNED_ARG = re.compile(r"(?:^|\s)\+tuned=([A-Za-z0-9_.-]+)")
 
 
@@ -31,7 +31,7 @@ def _leak_reference(tuned: str | None) -> dict:
     """The leak a run's label is read against: the defaults, or the tuned config's where the run names one
     that exists (``conf/tuned/<tuned>.yaml``)."""
     ref = {**_LEAK_DEFAULTS, **_LEAK_CHOICES}
-    path = TUNED_DIR / f"{tuned}.yaml"
+    path = CONFIG_DIR / "tuned" / f"{tuned}.yaml"
     if tuned and path.is_file():
         model = (yaml.safe_load(path.read_text()) or {}).get("model") or {}
         ref.update({k: model[k] for k in ref if k in model})
