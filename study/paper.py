@@ -288,7 +288,7 @@ def _at_first_seeds(runs: list[Run], measure: Callable, judged: Callable[[dict],
     return f" At seeds 0-{FIRST_SEEDS - 1} alone: " + text[0].lower() + text[1:]
 
 
-def _auc_claims_section(runs: list[Run]) -> list[str]:
+def _auc_claims_section(runs: list[Run], staged: bool = True) -> list[str]:
     title = ["## Sample efficiency: the paper's orderings judged by AUC", ""]
     aucs = cell_values(runs, run_auc)
     if not aucs:
@@ -296,7 +296,7 @@ def _auc_claims_section(runs: list[Run]) -> list[str]:
     rows, verdicts = _judged_claims(aucs, with_paper=False)
     if not rows:
         return []
-    first = _at_first_seeds(runs, run_auc, lambda cells: _judged_claims(cells, with_paper=False)[1])
+    first = _at_first_seeds(runs, run_auc, lambda cells: _judged_claims(cells, with_paper=False)[1]) if staged else ""
     return title + [
         "The same orderings (the paper states them of the final policy) judged by each run's AUC: the mean "
         "evaluation return over training (trapezoidal area under `eval_curve.csv`'s return over its frame span). "
@@ -760,33 +760,36 @@ def editions_section(runs: list[Run], baselines: list[RandomBaseline], previous:
 
 
 def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None,
-                        previous: tuple[list[Run], list[RandomBaseline]] | None = None) -> str:
+                        previous: tuple[list[Run], list[RandomBaseline]] | None = None, staged: bool = True) -> str:
     """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section);
-    ``previous``: an earlier edition's runs and baselines, its verdicts shown beside these (``editions_section``).
-    Sensitivity runs (``Run.is_sensitivity``) appear only in their own, last section."""
+    ``previous``: an earlier edition's runs and baselines, its verdicts shown beside these (``editions_section``);
+    ``staged``: the runs came in stages (``FIRST_SEEDS`` a cell, then more where unresolved: the second edition),
+    so the verdicts at the first stage stand beside the final ones; a study that plans every seed from the start
+    (the third edition) has no second look to show. Sensitivity runs (``Run.is_sensitivity``) appear only in
+    their own, last section."""
     every, runs = runs, [r for r in runs if not r.is_sensitivity]
     scores = cell_values(runs, final_mean)
     ths = thresholds(runs)
-    first = cell_values([r for r in runs if r.seed < FIRST_SEEDS], final_mean)
-    chance, first_chance = at_chance(scores, baselines or []), at_chance(first, baselines or [])
+    first = cell_values([r for r in runs if r.seed < FIRST_SEEDS], final_mean) if staged else None
+    chance, first_chance = at_chance(scores, baselines or []), at_chance(first or {}, baselines or [])
     label = epsilon_label(runs)
     eps_scores = cell_values(runs, epsilon_mean)
     epsilon = (label, eps_scores, at_chance(eps_scores, baselines or [])) if label else None
     parts = _cells_section(scores, runs) + _claims_section(scores, first, chance, first_chance, epsilon)
     if previous is not None:
         parts += editions_section(runs, baselines or [], previous[0], previous[1])
-    parts += _auc_claims_section(runs)
+    parts += _auc_claims_section(runs, staged)
     parts += _threshold_section(runs, ths) + _training_time_section(runs) + _time_to_threshold_section(runs, ths)
     parts += _energy_section(runs) + _random_section(scores, baselines or []) + _greedy_vs_training_section(runs)
     parts += _replay_section(runs) + _sweep_section(runs) + _code_versions_section(runs) + _sensitivity_section(every)
     return "\n".join(parts) + "\n"
 
 
-def write_comparison(runs_dir: Path, out: Path, previous: Path | None = None) -> Path:
+def write_comparison(runs_dir: Path, out: Path, previous: Path | None = None, staged: bool = True) -> Path:
     """``out/comparison.md`` from the runs under ``runs_dir``; ``previous``: an earlier edition's runs
-    directory, whose verdicts the report shows beside these."""
+    directory, whose verdicts the report shows beside these; ``staged``: as in ``comparison_markdown``."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "comparison.md"
     before = (find_runs(previous), find_random(previous)) if previous is not None else None
-    path.write_text(comparison_markdown(find_runs(runs_dir), find_random(runs_dir), before))
+    path.write_text(comparison_markdown(find_runs(runs_dir), find_random(runs_dir), before, staged))
     return path

@@ -548,7 +548,9 @@ def main(argv: list[str] | None = None) -> None:
                    cwd=ROOT, check=True)
     from paper import write_comparison
 
-    path = write_comparison(runs_dir, out, previous=edition(2).runs if args.edition == 3 else None)
+    # the second edition's seeds came in two stages (more where unresolved); the third's are all planned at once
+    path = write_comparison(runs_dir, out, previous=edition(2).runs if args.edition == 3 else None,
+                            staged=ed.more_seeds is not None)
     print(f"[reproduce] progress: {out / 'progress.md'}; comparison with the paper: {path}")
 
 

@@ -91,6 +91,19 @@ def test_with_five_seeds_a_cell_there_is_no_second_look_column(tmp_path):
     assert "verdict at seeds 0-4" not in text and "second look" not in text
 
 
+def test_a_study_that_plans_every_seed_at_once_shows_no_first_stage_verdicts(tmp_path):
+    # the third edition runs 10 seeds a cell from the start: no ordering "got more seeds", so no second look
+    noise = (0.2, -0.2, 0.1, -0.1, 0.0)
+    for seed in range(10):
+        gap = 0.05 if seed < 5 else 0.6
+        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5 + (noise[seed] if seed < 5 else 0.0))
+        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.5 + gap + 0.001 * seed)
+    text = comparison_markdown(find_runs(tmp_path), staged=False)
+    assert row_of(text, "dqn-osfd > dqn-ann", "[").endswith("| contradicted |")
+    assert "verdict at seeds 0-4" not in text and "got more" not in text and "second look" not in text
+    assert "at seeds 0-4 alone" not in text.lower()
+
+
 def _with_tau_max(run_dir, tau_max):
     cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
     cfg["model"]["tau_max"] = tau_max
