@@ -69,14 +69,19 @@ def test_the_tally_says_what_holds_after_holms_correction(tmp_path):
     assert "With Holm's correction over these 3 (family-wise 5%): 0 supported, 1 contradicted." in text
 
 
-def test_an_ordering_given_more_seeds_keeps_its_verdict_at_the_first_five_beside(tmp_path):
-    # five seeds apart by little and noisily: not resolved; five more alike widen the gap beyond doubt
+def _unresolved_at_five_resolved_at_ten(tmp_path):
+    """Ten seeds a side: the first five apart by little and noisily (not resolved), five more alike that widen
+    the gap beyond doubt (contradicted)."""
     noise = (0.2, -0.2, 0.1, -0.1, 0.0)
     for seed in range(10):
         gap = 0.05 if seed < 5 else 0.6
         make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5 + (noise[seed] if seed < 5 else 0.0))
         make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.5 + gap + 0.001 * seed)
-    text = comparison_markdown(find_runs(tmp_path))
+    return find_runs(tmp_path)
+
+
+def test_an_ordering_given_more_seeds_keeps_its_verdict_at_the_first_five_beside(tmp_path):
+    text = comparison_markdown(_unresolved_at_five_resolved_at_ten(tmp_path))
     assert "verdict at seeds 0-4 |" in text
     assert row_of(text, "dqn-osfd > dqn-ann", "[").endswith("| contradicted | not resolved |")
     assert "at seeds 0-4 alone, of 1 claims with runs on both sides: 0 supported, 0 contradicted" in text
@@ -93,12 +98,7 @@ def test_with_five_seeds_a_cell_there_is_no_second_look_column(tmp_path):
 
 def test_a_study_that_plans_every_seed_at_once_shows_no_first_stage_verdicts(tmp_path):
     # the third edition runs 10 seeds a cell from the start: no ordering "got more seeds", so no second look
-    noise = (0.2, -0.2, 0.1, -0.1, 0.0)
-    for seed in range(10):
-        gap = 0.05 if seed < 5 else 0.6
-        make_run(tmp_path, f"osfd{seed}", family="osfd", seed=seed, ret=0.5 + (noise[seed] if seed < 5 else 0.0))
-        make_run(tmp_path, f"ann{seed}", family="ann", seed=seed, ret=0.5 + gap + 0.001 * seed)
-    text = comparison_markdown(find_runs(tmp_path), staged=False)
+    text = comparison_markdown(_unresolved_at_five_resolved_at_ten(tmp_path), staged=False)
     assert row_of(text, "dqn-osfd > dqn-ann", "[").endswith("| contradicted |")
     assert "verdict at seeds 0-4" not in text and "got more" not in text and "second look" not in text
     assert "at seeds 0-4 alone" not in text.lower()
