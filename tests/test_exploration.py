@@ -116,3 +116,30 @@ def test_bad_specs_and_inputs_are_refused_with_what_was_expected():
         module(TensorDict({"action_value": torch.zeros(2, 3)}, [2]))
     with pytest.raises(KeyError, match="action_value"):
         module(TensorDict({"q": torch.zeros(2, 4)}, [2]))
+
+
+@pytest.mark.parametrize("name,num_envs", [("pacman:smallGrid", 1), ("pacman:smallGrid", 3),
+                                           ("maze:u_shape", 1), ("maze:u_shape", 4)])
+def test_epsilon_actions_draw_actions_the_env_steps_on_whatever_its_batch(name, num_envs):
+    from osfd_torchrl.algorithms.exploration import EpsilonActions
+    from osfd_torchrl.envs import make_env
+
+    env = make_env(name, num_envs=num_envs, seed=0)
+    spec = env.action_spec
+    first = torch.zeros(spec.shape, dtype=spec.dtype)
+    first[..., 0] = 1
+    greedy = TensorDictModule(lambda obs: first.clone(), in_keys=["observation"], out_keys=["action"])
+    torch.manual_seed(0)
+    data = env.rollout(6, EpsilonActions(greedy, spec, 1.0), break_when_any_done=False)
+    actions = data["action"].long()
+    assert actions.shape == (*data.batch_size, *spec.shape[len(env.batch_size):])  # one action per board and step
+    assert (actions.sum(-1) == 1).all()  # one-hot: a move the env took
+    assert (actions.argmax(-1) != 0).any()  # epsilon 1: drawn at random, not the greedy first move
+
+
+def test_epsilon_actions_refuse_an_action_that_does_not_match_the_spec():
+    from osfd_torchrl.algorithms.exploration import EpsilonActions
+
+    wrong = TensorDictModule(lambda obs: torch.zeros(2, 3), in_keys=["observation"], out_keys=["action"])
+    with pytest.raises(ValueError, match=r"action's shape \(2, 3\) does not end in the action spec's shape \(4,\)"):
+        EpsilonActions(wrong, OneHot(4), 1.0)(TensorDict({"observation": torch.zeros(2, 1)}, [2]))

@@ -65,6 +65,15 @@ def test_the_epsilon_evaluation_plays_the_greedy_evaluations_boards_and_leaves_i
     assert saved["epsilon_eval"]["returns"] == half["epsilon_eval"]["returns"]
 
 
+def test_the_epsilon_evaluation_plays_pacman_whose_one_board_env_is_batched(tmp_path):
+    # Pac-Man's env keeps batch [1] with one board (its spec [1, 5]): the third edition's Pac-Man runs
+    # stopped here once, on a random action drawn as [1, 1, 5]
+    cfg = cfg_of("env=smallGrid", "model=ann", "total_frames=200", *FAST, *Q_FAST, "eval.episodes=2",
+                 "eval.max_steps=30", "eval.epsilon_episodes=2", "eval.epsilon=1.0")
+    result = train(cfg, tmp_path)
+    assert result["epsilon_eval"]["episodes"] == 2 and sum(result["epsilon_eval"]["action_counts"]) > 0
+
+
 def test_a_bad_epsilon_is_refused_before_anything_is_built(tmp_path):
     from osfd_torchrl.errors import ConfigError
 

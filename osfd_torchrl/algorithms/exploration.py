@@ -108,6 +108,18 @@ class EpsilonActions(TensorDictModuleBase):
         batch = tensordict.batch_size
         flip = torch.rand(batch, device=action.device) < self.epsilon
         if flip.any():
-            random = self.spec.rand(batch).to(action.device)
-            tensordict.set(self.action_key, torch.where(expand_as_right(flip, action), random, action))
+            tensordict.set(self.action_key, torch.where(expand_as_right(flip, action), self._random(action), action))
         return tensordict
+
+    def _random(self, action: torch.Tensor) -> torch.Tensor:
+        """A uniform random action of ``action``'s shape. A batched env's spec covers its own batch
+        (Pac-Man with one board: ``[1, 5]``, as its action), so it is expanded, not drawn per batch
+        again (``spec.rand(batch)`` gave ``[1, 1, 5]``: the env could not step); as ``EGreedyModule``."""
+        spec = self.spec
+        if spec.shape != action.shape:
+            n = len(spec.shape)
+            if n and tuple(action.shape[-n:]) != tuple(spec.shape):
+                raise ValueError(f"the action's shape {tuple(action.shape)} does not end in the action "
+                                 f"spec's shape {tuple(spec.shape)}")
+            spec = spec.expand(action.shape)
+        return spec.rand().to(action.device)
