@@ -306,15 +306,31 @@ def _quoted(path: Path) -> str:
     return f"'{text}'"
 
 
-def train_command(run: PlannedRun, work: Path, launcher: str | None) -> list[str]:
+def made_by(work: Path) -> str | None:
+    """The training code ``work``'s run records (``run.json``'s ``training_code``), None if it records none."""
+    try:
+        return json.loads((work / "run.json").read_text()).get("training_code")
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+        return None
+
+
+def train_command(run: PlannedRun, work: Path, launcher: str | None, code: str | None = None) -> list[str]:
     """A fresh run in ``work``, or its resume from the checkpoint a killed earlier call left there;
-    with a Hydra ``launcher`` (Slurm), either one is a one-job multirun whose job directory is ``work``."""
+    with a Hydra ``launcher`` (Slurm), either one is a one-job multirun whose job directory is ``work``.
+    ``code``: an edition of one training code resumes only a run made by it; one made by another (even a
+    finished one: its resume would only evaluate the old network again) is set aside and started over."""
     base = [sys.executable, "-m", "osfd_torchrl.train"]
-    if (work / "checkpoint.pt").exists():
+    other = code is not None and work.exists() and made_by(work) != code
+    if (work / "checkpoint.pt").exists() and not other:
         body = [f"resume={_quoted(work)}"]  # the run's own config.yaml; it names the directory itself
     else:
-        if work.exists():  # killed before its first checkpoint: set aside (never deleted), start over
-            work.rename(work.with_name(f"{work.name}.killed-{time.strftime('%Y%m%d-%H%M%S')}"))
+        if work.exists():  # killed before its first checkpoint, or another code's: set aside (never deleted)
+            why = "other-code" if other else "killed"
+            aside = work.with_name(f"{work.name}.{why}-{time.strftime('%Y%m%d-%H%M%S')}")
+            if other:
+                print(f"[reproduce] {work}: made by training code {made_by(work)}, not {code}: set aside as "
+                      f"{aside.name}, started over", flush=True)
+            work.rename(aside)
         body = [SEARCH_PATH, f"+reproduce={run.sweep}", *run.overrides, *run.extra]
         if launcher is None:
             body.append(f"hydra.run.dir={_quoted(work)}")
@@ -324,10 +340,11 @@ def train_command(run: PlannedRun, work: Path, launcher: str | None) -> list[str
                    f"hydra.sweep.subdir={_quoted(Path(work.name))}", *body]
 
 
-def run_all(todo: list[PlannedRun], args: argparse.Namespace, runs_dir: Path) -> list[PlannedRun]:
+def run_all(todo: list[PlannedRun], args: argparse.Namespace, runs_dir: Path,
+            code: str | None = None) -> list[PlannedRun]:
     """Run ``todo``, ``args.jobs`` at a time, until done or ``args.max_hours`` has passed, publishing each
     finished run under ``runs_dir``; returns what was not started. A failed run is named and left in its
-    work dir; the others go on."""
+    work dir; the others go on. ``code``: the edition's training code (``train_command``)."""
     work_root = Path(args.work)
     deadline = time.time() + args.max_hours * 3600 if args.max_hours else None
     queue, active, failed = list(todo), [], []
@@ -336,7 +353,7 @@ def run_all(todo: list[PlannedRun], args: argparse.Namespace, runs_dir: Path) ->
         while queue and len(active) < args.jobs and (deadline is None or time.time() < deadline):
             run = queue.pop(0)
             work = work_root / run.sweep / run.name
-            cmd = train_command(run, work, None if args.launcher == "local" else args.launcher)
+            cmd = train_command(run, work, None if args.launcher == "local" else args.launcher, code)
             work.parent.mkdir(parents=True, exist_ok=True)
             log = open(work.parent / f"{run.name}.log", "a")
             print(f"[reproduce] start {run.sweep}/{run.name}", flush=True)
@@ -350,7 +367,11 @@ def run_all(todo: list[PlannedRun], args: argparse.Namespace, runs_dir: Path) ->
                 continue
             active.remove(item)
             log.close()
-            if proc.returncode == 0 and (work / "eval.json").exists():
+            if proc.returncode == 0 and (work / "eval.json").exists() and code not in (None, made_by(work)):
+                failed.append(run)  # never published as this edition's: is_done would refuse it anyway
+                print(f"[reproduce] FAILED {run.sweep}/{run.name}: made by training code {made_by(work)}, "
+                      f"this edition runs at {code}", flush=True)
+            elif proc.returncode == 0 and (work / "eval.json").exists():
                 publish(work, runs_dir / run.sweep / run.name)
                 print(f"[reproduce] done {run.sweep}/{run.name} ({(time.time() - start) / 60:.1f} min in)", flush=True)
             else:
@@ -532,7 +553,7 @@ def main(argv: list[str] | None = None) -> None:
             check_tuned(where)
         todo = [r for r in where if not is_done(r, runs_dir, code=code)]
         print(f"[reproduce] {len(where) - len(todo)} of {len(where)} runs done; {len(todo)} to run", flush=True)
-        left = run_all(todo, args, runs_dir)
+        left = run_all(todo, args, runs_dir, code)
         if left:
             print(f"[reproduce] --max-hours {args.max_hours} reached: {len(left)} runs left for the next part",
                   flush=True)

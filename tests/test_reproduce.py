@@ -283,3 +283,18 @@ def test_a_study_without_runs_or_out_publishes_into_its_editions_folders(tmp_pat
     (run,) = reproduce.plan(["smoke"], seeds=1)
     assert sorted(p.name for p in (own.runs / "smoke" / run.name).iterdir()) == sorted(reproduce.KEEP)
     assert (own.out / "progress.md").exists()
+
+
+def test_a_work_dir_of_another_training_code_is_set_aside_and_started_over_not_resumed(tmp_path, capsys):
+    # a finished run of the old code, resumed, would only evaluate its old network again and be published
+    run = reproduce.plan(["smoke"])[0]
+    work = tmp_path / run.name
+    work.mkdir()
+    (work / "checkpoint.pt").write_text("")
+    (work / "run.json").write_text(json.dumps({"training_code": "sha256:aaaaaaaaaaaaaaaa"}))
+    assert reproduce.train_command(run, work, None, "sha256:aaaaaaaaaaaaaaaa")[-1] == f"resume='{work}'"
+    cmd = reproduce.train_command(run, work, None, "sha256:bbbbbbbbbbbbbbbb")
+    assert f"hydra.run.dir='{work}'" in cmd and not any(a.startswith("resume=") for a in cmd)
+    (aside,) = tmp_path.glob(f"{run.name}.other-code-*")
+    assert (aside / "checkpoint.pt").exists() and not work.exists()
+    assert "made by training code sha256:aaaaaaaaaaaaaaaa, not sha256:bbbbbbbbbbbbbbbb" in capsys.readouterr().out
