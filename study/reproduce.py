@@ -432,12 +432,13 @@ def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Pa
     return written
 
 
-def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2) -> str:
+def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2, code: str | None = None) -> str:
     """Per sweep and cell: seeds finished of seeds planned (cells short of their plan are marked) and
     the finished runs' mean training seconds; then what is left per sweep, in hours of the machine at
-    ``jobs`` runs at a time, estimated from finished runs of the same algorithm, model and env kind."""
-    walls = {run: _wall_time(runs_dir / run.sweep / run.name) if is_done(run, runs_dir, quiet=True) else None
-             for run in planned}
+    ``jobs`` runs at a time, estimated from finished runs of the same algorithm, model and env kind; then
+    the older copies set aside (``set_aside_markdown``). ``code``: as ``is_done``'s."""
+    walls = {run: _wall_time(runs_dir / run.sweep / run.name) if is_done(run, runs_dir, quiet=True, code=code)
+             else None for run in planned}
     keys = {run: _cost_key(run) for run in planned}
     cells: dict[tuple[str, str], list[float | None]] = {}
     costs: dict[tuple[str, str, str], list[float]] = {}
@@ -476,7 +477,23 @@ def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2) 
         lines.append(f"| {sweep} | {n} | {fin} | {n - fin} | {secs / jobs / 3600:.1f} | {unknown} |")
     n, fin, secs, unknown = (sum(r[i] for r in rows.values()) for i in range(4))
     lines.append(f"| all | {n} | {fin} | {n - fin} | {secs / jobs / 3600:.1f} | {unknown} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + set_aside_markdown(runs_dir)) + "\n"
+
+
+def set_aside_markdown(runs_dir: Path) -> list[str]:
+    """Lines naming, per sweep and training code, the older copies ``publish`` set aside beside the runs
+    that replaced them (hidden ``.<run>.replaced-<time>`` directories: kept, read by no table); none: no lines."""
+    copies: dict[tuple[str, str], int] = {}
+    for aside in sorted(runs_dir.glob("*/.*.replaced-*")):
+        key = (aside.parent.name, made_by(aside) or "not recorded")
+        copies[key] = copies.get(key, 0) + 1
+    if not copies:
+        return []
+    lines = ["", "## Runs set aside", "",
+             "Older copies kept beside the runs that replace them (hidden `.<run>.replaced-<time>` directories, "
+             "committed; no table reads them): a run re-run at another training code, or with another command.", "",
+             "| sweep | copies | made by training code |", "|---|---|---|"]
+    return lines + [f"| {sweep} | {n} | {code} |" for (sweep, code), n in copies.items()]
 
 
 def _cost_key(run: PlannedRun) -> tuple[str, str, str]:
@@ -560,7 +577,7 @@ def main(argv: list[str] | None = None) -> None:
     out = Path(args.out) if args.out else ed.out
     out.mkdir(parents=True, exist_ok=True)
     all_planned = plan(list(ed.sweeps), args.seeds, tuple(args.overrides), more_seeds=ed.more_seeds)
-    (out / "progress.md").write_text(progress_markdown(all_planned, runs_dir))
+    (out / "progress.md").write_text(progress_markdown(all_planned, runs_dir, code=code))
     if not runs_dir.exists() or not any(runs_dir.rglob("eval.json")):
         print(f"[reproduce] no finished run under {runs_dir}: no report", flush=True)
         return

@@ -298,3 +298,17 @@ def test_a_work_dir_of_another_training_code_is_set_aside_and_started_over_not_r
     (aside,) = tmp_path.glob(f"{run.name}.other-code-*")
     assert (aside / "checkpoint.pt").exists() and not work.exists()
     assert "made by training code sha256:aaaaaaaaaaaaaaaa, not sha256:bbbbbbbbbbbbbbbb" in capsys.readouterr().out
+
+
+def test_progress_counts_only_this_codes_runs_and_names_the_copies_set_aside(tmp_path):
+    a, b = reproduce.plan(["smoke"])
+    for run, code in ((a, "sha256:bbbbbbbbbbbbbbbb"), (b, "sha256:aaaaaaaaaaaaaaaa")):
+        path = _plant(tmp_path, run)
+        (path / "run.json").write_text(json.dumps({"command": run.command, "training_code": code}))
+    old = tmp_path / a.sweep / f".{a.name}.replaced-20261225-043433"
+    shutil.copytree(tmp_path / b.sweep / b.name, old)  # a copy of the old code's, set aside
+    text = reproduce.progress_markdown([a, b], tmp_path, code="sha256:bbbbbbbbbbbbbbbb")
+    assert "1 of 2 planned runs finished" in text  # b, of the other code, is not this edition's
+    assert "| smoke | 1 | sha256:aaaaaaaaaaaaaaaa |" in text.split("## Runs set aside")[1]
+    shutil.rmtree(old)
+    assert "Runs set aside" not in reproduce.progress_markdown([a, b], tmp_path)
