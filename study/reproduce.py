@@ -36,6 +36,7 @@ committed run made with other overrides is not taken as done (name another ``--r
 from __future__ import annotations
 
 import argparse
+import csv
 import functools
 import json
 import shutil
@@ -483,17 +484,41 @@ def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2, 
 def set_aside_markdown(runs_dir: Path) -> list[str]:
     """Lines naming, per sweep and training code, the older copies ``publish`` set aside beside the runs
     that replaced them (hidden ``.<run>.replaced-<time>`` directories: kept, read by no table); none: no lines."""
-    copies: dict[tuple[str, str], int] = {}
+    copies: dict[tuple[str, str], list[int]] = {}  # copies, replaced since, identical to their replacement
     for aside in sorted(runs_dir.glob("*/.*.replaced-*")):
-        key = (aside.parent.name, made_by(aside) or "not recorded")
-        copies[key] = copies.get(key, 0) + 1
+        row = copies.setdefault((aside.parent.name, made_by(aside) or "not recorded"), [0, 0, 0])
+        row[0] += 1
+        now = aside.with_name(aside.name[1:].rsplit(".replaced-", 1)[0])
+        if (now / "eval.json").exists():
+            row[1] += 1
+            row[2] += same_but_wall_time(aside, now)
     if not copies:
         return []
     lines = ["", "## Runs set aside", "",
              "Older copies kept beside the runs that replace them (hidden `.<run>.replaced-<time>` directories, "
-             "committed; no table reads them): a run re-run at another training code, or with another command.", "",
-             "| sweep | copies | made by training code |", "|---|---|---|"]
-    return lines + [f"| {sweep} | {n} | {code} |" for (sweep, code), n in copies.items()]
+             "committed; no table reads them): a run re-run at another training code, or with another command. "
+             "*Identical*: of the copies whose run has been made again, those whose `eval.json`, `eval_curve.csv` "
+             "and `metrics.csv` equal the new run's in every value but wall time.", "",
+             "| sweep | copies | made by training code | made again | identical |", "|---|---|---|---|---|"]
+    return lines + [f"| {sweep} | {n} | {code} | {again} | {same} |"
+                    for (sweep, code), (n, again, same) in copies.items()]
+
+
+def same_but_wall_time(a: Path, b: Path) -> bool:
+    """Whether two runs' ``eval.json``, ``eval_curve.csv`` and ``metrics.csv`` agree in every value but
+    ``wall_time`` (one code, one command: a deterministic run made twice)."""
+    try:
+        ea, eb = (json.loads((p / "eval.json").read_text()) for p in (a, b))
+        if {k: v for k, v in ea.items() if k != "wall_time"} != {k: v for k, v in eb.items() if k != "wall_time"}:
+            return False
+        for name in ("eval_curve.csv", "metrics.csv"):
+            ra, rb = ([{k: v for k, v in row.items() if k != "wall_time"}
+                       for row in csv.DictReader((p / name).read_text().splitlines())] for p in (a, b))
+            if ra != rb:
+                return False
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+        return False
+    return True
 
 
 def _cost_key(run: PlannedRun) -> tuple[str, str, str]:

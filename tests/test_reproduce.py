@@ -309,6 +309,14 @@ def test_progress_counts_only_this_codes_runs_and_names_the_copies_set_aside(tmp
     shutil.copytree(tmp_path / b.sweep / b.name, old)  # a copy of the old code's, set aside
     text = reproduce.progress_markdown([a, b], tmp_path, code="sha256:bbbbbbbbbbbbbbbb")
     assert "1 of 2 planned runs finished" in text  # b, of the other code, is not this edition's
-    assert "| smoke | 1 | sha256:aaaaaaaaaaaaaaaa |" in text.split("## Runs set aside")[1]
+    assert "| smoke | 1 | sha256:aaaaaaaaaaaaaaaa | 1 | 0 |" in text.split("## Runs set aside")[1]  # b's files
+    for path in (old, tmp_path / a.sweep / a.name):
+        (path / "eval.json").write_text(json.dumps({"mean": 0.5, "wall_time": len(str(path))}))
+        (path / "eval_curve.csv").write_text(f"frames,mean,wall_time\n5000,0.5,{len(str(path))}\n")
+        (path / "metrics.csv").write_text("frames,loss\n5000,0.1\n")
+    text = reproduce.progress_markdown([a, b], tmp_path, code="sha256:bbbbbbbbbbbbbbbb")
+    assert "| smoke | 1 | sha256:aaaaaaaaaaaaaaaa | 1 | 1 |" in text  # made again: the same but its wall time
+    (old / "metrics.csv").write_text("frames,loss\n5000,0.2\n")
+    assert "| 1 | 0 |" in reproduce.progress_markdown([a, b], tmp_path)
     shutil.rmtree(old)
     assert "Runs set aside" not in reproduce.progress_markdown([a, b], tmp_path)
