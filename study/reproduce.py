@@ -321,15 +321,15 @@ def train_command(run: PlannedRun, work: Path, launcher: str | None, code: str |
     ``code``: an edition of one training code resumes only a run made by it; one made by another (even a
     finished one: its resume would only evaluate the old network again) is set aside and started over."""
     base = [sys.executable, "-m", "osfd_torchrl.train"]
-    other = code is not None and work.exists() and made_by(work) != code
-    if (work / "checkpoint.pt").exists() and not other:
+    recorded = made_by(work) if code is not None and (work / "run.json").exists() else code
+    if (work / "checkpoint.pt").exists() and recorded == code:
         body = [f"resume={_quoted(work)}"]  # the run's own config.yaml; it names the directory itself
     else:
         if work.exists():  # killed before its first checkpoint, or another code's: set aside (never deleted)
-            why = "other-code" if other else "killed"
-            aside = work.with_name(f"{work.name}.{why}-{time.strftime('%Y%m%d-%H%M%S')}")
-            if other:
-                print(f"[reproduce] {work}: made by training code {made_by(work)}, not {code}: set aside as "
+            aside = work.with_name(f"{work.name}.{'killed' if recorded == code else 'other-code'}-"
+                                   f"{time.strftime('%Y%m%d-%H%M%S')}")
+            if recorded != code:
+                print(f"[reproduce] {work}: made by training code {recorded}, not {code}: set aside as "
                       f"{aside.name}, started over", flush=True)
             work.rename(aside)
         body = [SEARCH_PATH, f"+reproduce={run.sweep}", *run.overrides, *run.extra]
@@ -368,11 +368,13 @@ def run_all(todo: list[PlannedRun], args: argparse.Namespace, runs_dir: Path,
                 continue
             active.remove(item)
             log.close()
-            if proc.returncode == 0 and (work / "eval.json").exists() and code not in (None, made_by(work)):
+            finished = proc.returncode == 0 and (work / "eval.json").exists()
+            recorded = made_by(work) if finished and code is not None else code
+            if recorded != code:
                 failed.append(run)  # never published as this edition's: is_done would refuse it anyway
-                print(f"[reproduce] FAILED {run.sweep}/{run.name}: made by training code {made_by(work)}, "
+                print(f"[reproduce] FAILED {run.sweep}/{run.name}: made by training code {recorded}, "
                       f"this edition runs at {code}", flush=True)
-            elif proc.returncode == 0 and (work / "eval.json").exists():
+            elif finished:
                 publish(work, runs_dir / run.sweep / run.name)
                 print(f"[reproduce] done {run.sweep}/{run.name} ({(time.time() - start) / 60:.1f} min in)", flush=True)
             else:
