@@ -28,7 +28,9 @@ Usage:
 The third edition runs the plan's sweeps and seeds into ``study/results/third_edition/``, each method at its
 tuned config (refused until ``osfd_torchrl/conf/tuned/`` has them), and takes a committed run as done only if
 it was made by the training code that runs now (``run.json``'s ``training_code``): the edition is one code
-version, and a run of another is re-run (its older copy kept aside, hidden).
+version, and a run of another is re-run (its older copy kept aside, hidden). It runs the plan's sweeps less
+those ``study/third_edition/cuts.yaml`` cuts for cost (the plan's ``cut_order``, whole sweeps, before their
+runs), and progress.md and comparison.md state each cut with the cells it removed.
 Extra ``key=value`` arguments are passed to every run (Hydra overrides) and become part of its command: a
 committed run made with other overrides is not taken as done (name another ``--runs`` for such a study).
 """
@@ -37,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import datetime
 import functools
 import json
 import shutil
@@ -65,28 +68,89 @@ SEARCH_PATH = "hydra.searchpath=[file://study/conf]"
 MORE_SEEDS = ROOT / "study" / "reproduce_more_seeds.yaml"
 # The third edition's plan (committed before its runs): its sweeps, in run order, and its seeds.
 PLAN = ROOT / "study" / "third_edition" / "plan.yaml"
+# Its sweeps cut for cost (the plan's cut_order, whole sweeps, before any of their runs), each with its reason.
+CUTS = ROOT / "study" / "third_edition" / "cuts.yaml"
 TUNED = ROOT / "osfd_torchrl" / "conf" / "tuned"
 
 
 @dataclass(frozen=True)
+class Cut:
+    """A sweep of the plan cut for cost: when it was decided, and why (the estimate it rests on)."""
+    sweep: str
+    decided: str
+    why: str
+
+
+@dataclass(frozen=True)
 class Edition:
-    sweeps: tuple[str, ...]
+    sweeps: tuple[str, ...]  # those it runs (the plan's, less its cuts)
     runs: Path
     out: Path
     more_seeds: Path | None  # the second stage's extra seeds (the second edition only)
     one_code: bool  # every run made by one training code (the third edition: run.json's training_code)
+    cuts: tuple[Cut, ...] = ()
 
 
 def edition(number: int) -> Edition:
-    """The second edition (finished: 645 runs) or the third (``PLAN``)."""
+    """The second edition (finished: 645 runs) or the third (``PLAN``, less the sweeps ``CUTS`` cuts)."""
     if number == 2:
         return Edition(SWEEPS, ROOT / "study" / "results" / "reproduction" / "runs",
                        ROOT / "study" / "results" / "reproduction", MORE_SEEDS, one_code=False)
     if number == 3:
-        sweeps = tuple(yaml.safe_load(PLAN.read_text())["sweeps"])
-        return Edition(sweeps, ROOT / "study" / "results" / "third_edition" / "runs",
-                       ROOT / "study" / "results" / "third_edition", None, one_code=True)
+        runs = ROOT / "study" / "results" / "third_edition" / "runs"
+        planned = yaml.safe_load(PLAN.read_text())
+        cuts = load_cuts(planned, CUTS, runs)
+        sweeps = tuple(s for s in planned["sweeps"] if s not in {c.sweep for c in cuts})
+        return Edition(sweeps, runs, ROOT / "study" / "results" / "third_edition", None, one_code=True, cuts=cuts)
     raise SystemExit(f"error: --edition {number}: 2 or 3")
+
+
+def load_cuts(planned: dict, path: Path, runs_dir: Path) -> tuple[Cut, ...]:
+    """The sweeps ``path`` cuts from the plan (no file: none), refused unless they are the first of the plan's
+    ``cut_order``, in its order (whole sweeps in the stated order: never a choice by results), each with the
+    day it was decided and why, and none with a finished run under ``runs_dir`` (a cut comes before a sweep's
+    runs, never after a look at them)."""
+    if not path.exists():
+        return ()
+    where = _shown(path)
+    entries = yaml.safe_load(path.read_text()) or []
+    if not isinstance(entries, list):
+        raise SystemExit(f"error: {where}: a list of cuts (sweep, decided, why), got {type(entries).__name__}")
+    cuts = []
+    for i, entry in enumerate(entries):
+        if isinstance(entry, dict) and isinstance(entry.get("decided"), datetime.date):  # YAML reads 2026-12-25 so
+            entry = {**entry, "decided": entry["decided"].isoformat()}
+        if not isinstance(entry, dict) or set(entry) != {"sweep", "decided", "why"} or not all(
+                isinstance(v, str) and v.strip() for v in entry.values()):
+            raise SystemExit(f"error: {where}: cut {i + 1} must have exactly sweep, decided and why, each a "
+                             f"non-empty string, got {entry!r}")
+        cuts.append(Cut(entry["sweep"], entry["decided"], " ".join(entry["why"].split())))
+    order = list(planned["cut_order"])
+    if [c.sweep for c in cuts] != order[:len(cuts)]:
+        raise SystemExit(f"error: {where} cuts {[c.sweep for c in cuts]}: the plan cuts whole sweeps in its "
+                         f"cut_order {order}, so the cuts must be its first {len(cuts)} in that order")
+    for cut in cuts:
+        done = sorted(p.parent.name for p in (runs_dir / cut.sweep).glob("*/eval.json"))
+        if done:
+            raise SystemExit(f"error: {where} cuts {cut.sweep}, which has {len(done)} finished runs under "
+                             f"{_shown(runs_dir / cut.sweep)} (e.g. {done[0]}): a sweep is cut before its runs")
+    return tuple(cuts)
+
+
+def cuts_markdown(cuts: tuple[Cut, ...]) -> list[str]:
+    """A section (no blank line before or after it) stating each cut sweep with the cells and runs it
+    removed, when and why; no cuts: no lines."""
+    if not cuts:
+        return []
+    lines = ["## Cut from the plan", "",
+             "Whole sweeps removed for cost in the plan's stated cut order (`study/third_edition/plan.yaml`, "
+             "`cut_order`), before any of their runs; the orderings they test are not judged in this edition.", ""]
+    for cut in cuts:
+        runs = plan([cut.sweep], more_seeds=None)
+        cells = sorted({r.cell for r in runs})
+        lines += [f"- **{cut.sweep}** (decided {cut.decided}): {len(runs)} runs, {len(cells)} cells of "
+                  f"{len(runs) // len(cells)} seeds: {'; '.join(f'`{c}`' for c in cells)}. Why: {cut.why}"]
+    return lines
 
 
 def check_tuned(runs: list[PlannedRun], tuned: Path = TUNED) -> None:
@@ -435,11 +499,13 @@ def random_baselines(runs_dir: Path, episodes: int = RANDOM_EPISODES) -> list[Pa
     return written
 
 
-def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2, code: str | None = None) -> str:
+def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2, code: str | None = None,
+                      cuts: tuple[Cut, ...] = ()) -> str:
     """Per sweep and cell: seeds finished of seeds planned (cells short of their plan are marked) and
     the finished runs' mean training seconds; then what is left per sweep, in hours of the machine at
     ``jobs`` runs at a time, estimated from finished runs of the same algorithm, model and env kind; then
-    the older copies set aside (``set_aside_markdown``). ``code``: as ``is_done``'s."""
+    the sweeps cut from the plan (``cuts_markdown``; ``planned`` is without them) and the older copies set
+    aside (``set_aside_markdown``). ``code``: as ``is_done``'s."""
     walls = {run: _wall_time(runs_dir / run.sweep / run.name) if is_done(run, runs_dir, quiet=True, code=code)
              else None for run in planned}
     keys = {run: _cost_key(run) for run in planned}
@@ -480,7 +546,8 @@ def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2, 
         lines.append(f"| {sweep} | {n} | {fin} | {n - fin} | {secs / jobs / 3600:.1f} | {unknown} |")
     n, fin, secs, unknown = (sum(r[i] for r in rows.values()) for i in range(4))
     lines.append(f"| all | {n} | {fin} | {n - fin} | {secs / jobs / 3600:.1f} | {unknown} |")
-    return "\n".join(lines + set_aside_markdown(runs_dir)) + "\n"
+    cut = cuts_markdown(cuts)
+    return "\n".join(lines + ([""] + cut if cut else []) + set_aside_markdown(runs_dir)) + "\n"
 
 
 def set_aside_markdown(runs_dir: Path) -> list[str]:
@@ -604,7 +671,7 @@ def main(argv: list[str] | None = None) -> None:
     out = Path(args.out) if args.out else ed.out
     out.mkdir(parents=True, exist_ok=True)
     all_planned = plan(list(ed.sweeps), args.seeds, tuple(args.overrides), more_seeds=ed.more_seeds)
-    (out / "progress.md").write_text(progress_markdown(all_planned, runs_dir, code=code))
+    (out / "progress.md").write_text(progress_markdown(all_planned, runs_dir, code=code, cuts=ed.cuts))
     if not runs_dir.exists() or not any(runs_dir.rglob("eval.json")):
         print(f"[reproduce] no finished run under {runs_dir}: no report", flush=True)
         return
@@ -615,7 +682,7 @@ def main(argv: list[str] | None = None) -> None:
 
     # the second edition's seeds came in two stages (more where unresolved); the third's are all planned at once
     path = write_comparison(runs_dir, out, previous=edition(2).runs if args.edition == 3 else None,
-                            staged=ed.more_seeds is not None)
+                            staged=ed.more_seeds is not None, cut=cuts_markdown(ed.cuts))
     print(f"[reproduce] progress: {out / 'progress.md'}; comparison with the paper: {path}")
 
 

@@ -24,6 +24,7 @@ pytestmark = pytest.mark.e2e
 
 ROOT = Path(__file__).parents[1]
 sys.path.insert(0, str(ROOT / "study"))
+import paper  # noqa: E402
 import reproduce  # noqa: E402
 
 
@@ -320,3 +321,58 @@ def test_progress_counts_only_this_codes_runs_and_names_the_copies_set_aside(tmp
     assert "| 1 | 0 |" in reproduce.progress_markdown([a, b], tmp_path)
     shutil.rmtree(old)
     assert "Runs set aside" not in reproduce.progress_markdown([a, b], tmp_path)
+
+
+_PLAN = {"sweeps": ["smoke", "maze_tau", "maze_radius"], "cut_order": ["maze_radius", "maze_tau"]}
+
+
+@pytest.mark.parametrize("content, message", [
+    ("- sweep: maze_tau\n  decided: 2026-12-25\n  why: dear\n",
+     r"cuts \['maze_tau'\]: the plan cuts whole sweeps in its cut_order \['maze_radius', 'maze_tau'\]"),
+    ("- sweep: maze_tau\n  decided: 2026-12-25\n  why: dear\n- sweep: maze_radius\n  decided: 2026-12-25\n"
+     "  why: dear\n", r"must be its first 2 in that order"),
+    ("- sweep: maze_radius\n  decided: 2026-12-25\n", r"cut 1 must have exactly sweep, decided and why"),
+    ("- sweep: maze_radius\n  decided: 2026-12-25\n  why: ''\n", r"each a non-empty string"),
+    ("sweep: maze_radius\n", r"a list of cuts \(sweep, decided, why\), got dict"),
+])
+def test_a_cut_out_of_the_plans_order_or_without_its_reason_is_refused(content, message, tmp_path):
+    path = tmp_path / "cuts.yaml"
+    path.write_text(content)
+    with pytest.raises(SystemExit, match=message):
+        reproduce.load_cuts(_PLAN, path, tmp_path / "runs")
+
+
+def test_a_sweep_with_finished_runs_cannot_be_cut(tmp_path):
+    path = tmp_path / "cuts.yaml"
+    path.write_text("- sweep: maze_radius\n  decided: 2026-12-25\n  why: dear\n")
+    assert reproduce.load_cuts(_PLAN, path, tmp_path / "runs")[0].why == "dear"
+    _plant(tmp_path / "runs", reproduce.plan(["maze_radius"], more_seeds=None)[0])
+    with pytest.raises(SystemExit, match=r"cuts maze_radius, which has 1 finished runs .* a sweep is cut before"):
+        reproduce.load_cuts(_PLAN, path, tmp_path / "runs")
+    assert reproduce.load_cuts(_PLAN, tmp_path / "none.yaml", tmp_path / "runs") == ()  # no file: no cuts
+
+
+def test_progress_and_the_comparison_state_each_cut_with_the_cells_it_removed(tmp_path):
+    cut = (reproduce.Cut("maze_radius", "2026-12-25", "too dear"),)
+    smoke = reproduce.plan(["smoke"])
+    _plant(tmp_path / "runs", smoke[0])
+    text = reproduce.progress_markdown(smoke, tmp_path / "runs", cuts=cut)
+    assert "1 of 2 planned runs finished" in text  # the cut sweep's runs are not planned any more
+    section = text.split("## Cut from the plan")[1]
+    cells = sorted({r.cell for r in reproduce.plan(["maze_radius"], more_seeds=None)})
+    assert "**maze_radius** (decided 2026-12-25): " in section and "Why: too dear" in section
+    assert all(f"`{c}`" in section for c in cells)
+    assert "maze_radius" not in text.split("## Cut from the plan")[0]
+    for seed in range(2):
+        make_run(tmp_path / "c", f"osfd{seed}", seed=seed, ret=0.9)
+        make_run(tmp_path / "c", f"ann{seed}", family="ann", seed=seed, ret=0.8)
+    comparison = paper.write_comparison(tmp_path / "c", tmp_path / "out", cut=reproduce.cuts_markdown(cut)).read_text()
+    assert comparison.index("## Cut from the plan") < comparison.index("## The paper's orderings, tested")
+    assert "Why: too dear" in comparison
+
+
+def test_the_third_edition_runs_the_plan_less_its_committed_cuts():
+    ed = reproduce.edition(3)
+    planned = yaml.safe_load(reproduce.PLAN.read_text())
+    assert [c.sweep for c in ed.cuts] == planned["cut_order"][:len(ed.cuts)]
+    assert list(ed.sweeps) == [s for s in planned["sweeps"] if s not in {c.sweep for c in ed.cuts}]
