@@ -100,7 +100,8 @@ def edition(number: int) -> Edition:
         runs = ROOT / "study" / "results" / "third_edition" / "runs"
         planned = yaml.safe_load(PLAN.read_text())
         cuts = load_cuts(planned, CUTS, runs)
-        sweeps = tuple(s for s in planned["sweeps"] if s not in {c.sweep for c in cuts})
+        cut = {c.sweep for c in cuts}
+        sweeps = tuple(s for s in planned["sweeps"] if s not in cut)
         return Edition(sweeps, runs, ROOT / "study" / "results" / "third_edition", None, one_code=True, cuts=cuts)
     raise SystemExit(f"error: --edition {number}: 2 or 3")
 
@@ -651,6 +652,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.edition == 3 and args.seeds is not None:
         raise SystemExit("error: --seeds: the third edition runs the plan's seeds, no other number")
     names = [n.strip() for n in (args.only or ",".join(ed.sweeps)).split(",") if n.strip()]
+    if cut := sorted({c.sweep for c in ed.cuts} & set(names)):
+        raise SystemExit(f"error: --only {', '.join(cut)}: cut from the plan for cost (study/third_edition/cuts.yaml); "
+                         f"this edition runs {', '.join(ed.sweeps)}")
     planned = plan(names, args.seeds, tuple(args.overrides), more_seeds=ed.more_seeds)  # a typo fails here
     runs_dir = Path(args.runs) if args.runs else ed.runs
     code = None

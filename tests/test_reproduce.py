@@ -376,3 +376,8 @@ def test_the_third_edition_runs_the_plan_less_its_committed_cuts():
     planned = yaml.safe_load(reproduce.PLAN.read_text())
     assert [c.sweep for c in ed.cuts] == planned["cut_order"][:len(ed.cuts)]
     assert list(ed.sweeps) == [s for s in planned["sweeps"] if s not in {c.sweep for c in ed.cuts}]
+
+
+def test_a_cut_sweep_cannot_be_run_by_name(tmp_path):
+    with pytest.raises(SystemExit, match=r"--only ed3_radius: cut from the plan for cost .* this edition runs ed3_"):
+        reproduce.main(["--edition", "3", "--only", "ed3_radius", "--runs", str(tmp_path), "--out", str(tmp_path)])
