@@ -761,13 +761,15 @@ def editions_section(runs: list[Run], baselines: list[RandomBaseline], previous:
 
 def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None = None,
                         previous: tuple[list[Run], list[RandomBaseline]] | None = None, staged: bool = True,
-                        cut: list[str] = ()) -> str:
+                        cut: list[str] = (), status: str = "") -> str:
     """``comparison.md``'s text; ``baselines``: the random-policy baselines (none: no such section);
     ``previous``: an earlier edition's runs and baselines, its verdicts shown beside these (``editions_section``);
     ``staged``: the runs came in stages (``FIRST_SEEDS`` a cell, then more where unresolved: the second edition),
     so the verdicts at the first stage stand beside the final ones; a study that plans every seed from the start
     (the third edition) has no second look to show. Sensitivity runs (``Run.is_sensitivity``) appear only in
-    their own, last section. ``cut``: the lines stating the sweeps cut from the plan, shown after the cells."""
+    their own, last section. ``cut``: the lines stating the sweeps cut from the plan, shown after the cells;
+    ``status``: a line on how much of the plan the runs are (an unfinished edition's verdicts are interim), shown
+    under the title."""
     every, runs = runs, [r for r in runs if not r.is_sensitivity]
     scores = cell_values(runs, final_mean)
     ths = thresholds(runs)
@@ -776,7 +778,9 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
     label = epsilon_label(runs)
     eps_scores = cell_values(runs, epsilon_mean)
     epsilon = (label, eps_scores, at_chance(eps_scores, baselines or [])) if label else None
-    parts = _cells_section(scores, runs) + ([*cut, ""] if cut else [])
+    parts = _cells_section(scores, runs)
+    parts[2:2] = [status, ""] if status else []
+    parts += [*cut, ""] if cut else []
     parts += _claims_section(scores, first, chance, first_chance, epsilon)
     if previous is not None:
         parts += editions_section(runs, baselines or [], previous[0], previous[1])
@@ -788,11 +792,12 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
 
 
 def write_comparison(runs_dir: Path, out: Path, previous: Path | None = None, staged: bool = True,
-                     cut: list[str] = ()) -> Path:
+                     cut: list[str] = (), status: str = "") -> Path:
     """``out/comparison.md`` from the runs under ``runs_dir``; ``previous``: an earlier edition's runs
-    directory, whose verdicts the report shows beside these; ``staged``, ``cut``: as in ``comparison_markdown``."""
+    directory, whose verdicts the report shows beside these; ``staged``, ``cut``, ``status``: as in
+    ``comparison_markdown``."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "comparison.md"
     before = (find_runs(previous), find_random(previous)) if previous is not None else None
-    path.write_text(comparison_markdown(find_runs(runs_dir), find_random(runs_dir), before, staged, cut))
+    path.write_text(comparison_markdown(find_runs(runs_dir), find_random(runs_dir), before, staged, cut, status))
     return path

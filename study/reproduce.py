@@ -551,6 +551,17 @@ def progress_markdown(planned: list[PlannedRun], runs_dir: Path, jobs: int = 2, 
     return "\n".join(lines + ([""] + cut if cut else []) + set_aside_markdown(runs_dir)) + "\n"
 
 
+def plan_status(planned: list[PlannedRun], runs_dir: Path, code: str | None = None) -> str:
+    """The comparison's line on how much of the plan is in: "" once every planned run is; otherwise the count,
+    and that its verdicts are interim (cells short of their seeds are judged on the seeds they have)."""
+    done = sum(is_done(run, runs_dir, quiet=True, code=code) for run in planned)
+    if done == len(planned):
+        return ""
+    return (f"**Interim: {done} of {len(planned)} planned runs are in** (progress.md lists each cell's seeds). "
+            "Every verdict below is judged on the seeds its cells have so far, not the plan's; they are not "
+            "this edition's verdicts until every planned run is in, and no cell gets more seeds than planned.")
+
+
 def set_aside_markdown(runs_dir: Path) -> list[str]:
     """Lines naming, per sweep and training code, the older copies ``publish`` set aside beside the runs
     that replaced them (hidden ``.<run>.replaced-<time>`` directories: kept, read by no table); none: no lines."""
@@ -686,7 +697,8 @@ def main(argv: list[str] | None = None) -> None:
 
     # the second edition's seeds came in two stages (more where unresolved); the third's are all planned at once
     path = write_comparison(runs_dir, out, previous=edition(2).runs if args.edition == 3 else None,
-                            staged=ed.more_seeds is not None, cut=cuts_markdown(ed.cuts))
+                            staged=ed.more_seeds is not None, cut=cuts_markdown(ed.cuts),
+                            status=plan_status(all_planned, runs_dir, code) if ed.one_code else "")
     print(f"[reproduce] progress: {out / 'progress.md'}; comparison with the paper: {path}")
 
 

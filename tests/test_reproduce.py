@@ -381,3 +381,18 @@ def test_the_third_edition_runs_the_plan_less_its_committed_cuts():
 def test_a_cut_sweep_cannot_be_run_by_name(tmp_path):
     with pytest.raises(SystemExit, match=r"--only ed3_radius: cut from the plan for cost .* this edition runs ed3_"):
         reproduce.main(["--edition", "3", "--only", "ed3_radius", "--runs", str(tmp_path), "--out", str(tmp_path)])
+
+
+def test_an_unfinished_editions_comparison_says_its_verdicts_are_interim(tmp_path):
+    a, b = reproduce.plan(["smoke"])
+    _plant(tmp_path / "runs", a)
+    status = reproduce.plan_status([a, b], tmp_path / "runs")
+    assert status.startswith("**Interim: 1 of 2 planned runs are in**")
+    for seed in range(2):
+        make_run(tmp_path / "c", f"osfd{seed}", seed=seed, ret=0.9)
+        make_run(tmp_path / "c", f"ann{seed}", family="ann", seed=seed, ret=0.8)
+    lines = paper.write_comparison(tmp_path / "c", tmp_path / "out", status=status).read_text().splitlines()
+    assert lines[0] == "# Reproduction: our runs beside the paper" and lines[2] == status  # before any verdict
+    _plant(tmp_path / "runs", b)
+    assert reproduce.plan_status([a, b], tmp_path / "runs") == ""  # complete: nothing to warn of
+    assert "Interim" not in paper.write_comparison(tmp_path / "c", tmp_path / "out").read_text()
