@@ -166,7 +166,7 @@ def _episodes_of(runs: list[Run]) -> dict[tuple[str, str], str]:
     return {k: (str(min(v)) if len(v) == 1 else f"{min(v)}-{max(v)}") for k, v in got.items()}
 
 
-def _cells_section(scores: dict[tuple[str, str], list[float]], runs: list[Run] = ()) -> list[str]:
+def _cells_section(scores: dict[tuple[str, str], list[float]], runs: list[Run] = (), status: str = "") -> list[str]:
     paper = paper_cells()
     episodes = _episodes_of(list(runs))
     rows = []
@@ -175,7 +175,7 @@ def _cells_section(scores: dict[tuple[str, str], list[float]], runs: list[Run] =
         p = paper.get(key)
         rows.append([key[0], key[1], fmt_value(*mean_std(ours)) + f" (n={len(ours)})" if ours else "not run",
                      episodes.get(key, "-"), fmt_value(p[0], p[1]) + f" ({p[2]})" if p else "-"])
-    return ["# Reproduction: our runs beside the paper", "",
+    return ["# Reproduction: our runs beside the paper", "", *([status, ""] if status else []),
             "Final policy, deterministic episodes (per run: the episodes column, from the runs' eval.json); "
             "mean ± std over seeds (ours: population std; the paper: 10 seeds). The paper's Pac-Man rows of table "
             "3(a) are read as radius 1; its table 1 gives other means for mediumClassic at r=1 (DQN -123.4, DRQN "
@@ -778,9 +778,7 @@ def comparison_markdown(runs: list[Run], baselines: list[RandomBaseline] | None 
     label = epsilon_label(runs)
     eps_scores = cell_values(runs, epsilon_mean)
     epsilon = (label, eps_scores, at_chance(eps_scores, baselines or [])) if label else None
-    parts = _cells_section(scores, runs)
-    parts[2:2] = [status, ""] if status else []
-    parts += [*cut, ""] if cut else []
+    parts = _cells_section(scores, runs, status) + ([*cut, ""] if cut else [])
     parts += _claims_section(scores, first, chance, first_chance, epsilon)
     if previous is not None:
         parts += editions_section(runs, baselines or [], previous[0], previous[1])
