@@ -1,0 +1,65 @@
+seed: 8
+total_frames: 50000
+device: cpu
+threads: 1
+check_finite: true
+collector:
+  frames_per_batch: 100
+  num_envs: 4
+  workers: 1
+logger:
+  backend: csv
+  log_interval: 2000
+  progress: false
+checkpoint:
+  interval: 10000
+  replay_buffer: false
+eval:
+  episodes: 20
+  interval: 5000
+  curve_episodes: 5
+  max_steps: null
+  video: false
+  epsilon_episodes: 20
+  epsilon: 0.05
+resume: null
+algo:
+  name: dqn
+  double: false
+  gamma: 0.95
+  lr: 0.0002
+  batch_size: 32
+  buffer_size: 50000
+  init_random_frames: 300
+  train_every: 4
+  target_update: soft
+  hard_update_interval: 100
+  soft_update_tau: 0.005
+  eps_init: 1.0
+  eps_end: 0.1
+  eps_decay_frames: 25000
+  max_grad_norm: 10.0
+  reward_scale: 1.0
+  loss: l2
+  replay:
+    mode: auto
+    slice_len: 8
+    burn_in: 2
+    half_state: false
+model:
+  family: ann
+  backbone: grid
+  hidden_sizes:
+  - 512
+  - 512
+env:
+  kind: pacman
+  layout: mediumClassic
+  label: pacman-mediumClassic
+  radius: 1
+  noise: 0.0
+  ghost_policy: random
+  max_steps: 500
+  backbone: grid
+  num_envs: 4
+  options: {}
